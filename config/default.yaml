@@ -48,6 +48,12 @@
           max_iterations: 40
           # Stop when the update's rotation (rad) and translation (m) are both below this.
           tolerance: 1.0e-6
+        blend:
+          # Blend the nearer sweep towards the other sweep of the interval (both moved to t): closer to the
+          # real sweep at t than either neighbour (src/model/blend.rs). false: the nearer sweep alone.
+          enabled: true
+          # Largest distance (m) to the other sweep's point that is still the same surface.
+          radius: 2.0
 
     # ---- node (src/ros) ------------------------------------------------------------------------------------
     # Reserved for the node's own parameters (QoS depths, reliability, queue, diagnostics), which only the node

@@ -41,6 +41,12 @@
           max_iterations: 20
           # Convergence threshold on the update (rad and m).
           tolerance: 1.0e-5
+        blend:
+          # Blend the nearer sweep towards the other sweep of the interval (both moved to t): closer to the
+          # real sweep at t than either neighbour (src/model/blend.rs). false: the nearer sweep alone.
+          enabled: true
+          # Largest distance (m) to the other sweep's point that is still the same surface.
+          radius: 2.0
 
     # ---- node (src/ros) ------------------------------------------------------------------------------------
     # Reserved for the node's own parameters (QoS depths, reliability, queue, diagnostics); filled in with the

@@ -44,7 +44,10 @@ enum Command {
         /// The protocol; `paper` is the only one.
         #[arg(long, default_value = "paper", value_parser = ["paper"])]
         protocol: String,
-        /// Evaluate only the first N windows.
+        /// Leave out the first K windows.
+        #[arg(long, default_value_t = 0)]
+        skip_windows: usize,
+        /// Evaluate only the first N windows (after --skip-windows).
         #[arg(long)]
         windows: Option<usize>,
         /// LiDAR: random subsample of every frame to this many points (0 = full resolution).
@@ -92,7 +95,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => lidar_upsampler::demo::cli::run_demo_command(&args)?,
         Command::Node(args) => lidar_upsampler::ros::cli::run_node_command(&args)?,
         Command::Play(args) => lidar_upsampler::ros::cli::run_play_command(&args)?,
-        Command::Eval { dhb, bag, topic, model, config, protocol: _, windows, points, seed, json } => {
+        Command::Eval { dhb, bag, topic, model, config, protocol: _, skip_windows, windows, points, seed, json } => {
             let settings = match &config {
                 Some(path) => ModelSettings::from_yaml_file(path)?,
                 None => ModelSettings::default(),
@@ -102,7 +105,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 (None, Some(path)) => eval::load_bag(path, topic.as_deref().expect("clap requires --topic"))?,
                 (None, None) => unreachable!("clap requires --dhb or --bag"),
             };
-            let options = EvalOptions { windows, points: (points > 0).then_some(points), seed };
+            let options = EvalOptions { skip: skip_windows, windows, points: (points > 0).then_some(points), seed };
             let mut model = settings.build(model);
             let bar = progress_bar(0, &format!("eval {}", model.name()));
             let report = eval::evaluate(&sequence, model.as_mut(), &options, |done, total| {

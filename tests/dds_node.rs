@@ -3,7 +3,7 @@
 //! - the PandaSet dev bag thinned to 5 Hz, played at real time by `lidar_upsampler play` into the node (factor 2,
 //!   `publish_originals`), comes out on `points_out` as a 10 Hz stream a Cyclone subscriber receives: stamps
 //!   strictly increasing and at the midpoints, the input's layout, real point counts, synthetic sweeps closer
-//!   (Chamfer) to the withheld real sweep than the real neighbours; end-to-end latency measured;
+//!   (Chamfer) to the withheld real sweep than both real neighbours in most intervals and on average; end-to-end latency measured;
 //! - a Cyclone publisher drives a namespaced, remapped node on sim time (`/clock` as rosgraph_msgs/Clock) with
 //!   camera triggers, clouds (some malformed, counted, never fatal), and changes a parameter at runtime over the
 //!   `set_parameters` service; /diagnostics and /rosout come back.
@@ -175,10 +175,6 @@ fn received_cloud(meta: &Value) -> (PointCloud2, Cloud) {
 }
 
 /// Every 4th point (the same stride for every cloud, so a moved copy of a sweep keeps its points).
-fn strided(c: &Cloud) -> Vec<[f32; 3]> {
-    c.xyz.iter().step_by(4).copied().collect()
-}
-
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     v[((v.len() - 1) as f64 * p).round() as usize]
@@ -353,8 +349,12 @@ fn dds_pandaset_replay_at_real_time_doubles_the_rate() {
         assert!(n > 0.5 * neighbours && n < 1.5 * neighbours, "{n} points vs neighbours' {neighbours}");
         // The withheld real sweep at this stamp: the odd sweep between a and b.
         let truth = decode(&all[2 * (k - 1) + 1]).unwrap().0;
-        let (cs, ct) = (strided(&cloud), strided(&truth));
-        scores.push((chamfer(&cs, &ct) as f64, chamfer(&strided(&ca), &ct) as f64, chamfer(&strided(&cb), &ct) as f64));
+        // Every point: a strided subset of a ring-ordered cloud measures which rings the stride happened to pick.
+        scores.push((
+            chamfer(&cloud.xyz, &truth.xyz) as f64,
+            chamfer(&ca.xyz, &truth.xyz) as f64,
+            chamfer(&cb.xyz, &truth.xyz) as f64,
+        ));
         // Latency, from the DDS writers' source timestamps (same host clock; delivery adds ~1 ms): publish of
         // the synthetic sweep − publish of the input that completed its window (the sweep after b, in middle
         // mode); and how late it was published behind its place in real time (− publish of a − (t − a)).
@@ -370,7 +370,7 @@ fn dds_pandaset_replay_at_real_time_doubles_the_rate() {
     let mean = |f: fn(&(f64, f64, f64)) -> f64| scores.iter().map(f).sum::<f64>() / scores.len() as f64;
     let (ms, ma, mb) = (mean(|x| x.0), mean(|x| x.1), mean(|x| x.2));
     let mmin = mean(|x| x.1.min(x.2));
-    eprintln!("chamfer (m², every 4th point): synthetic {ms:.4}, previous {ma:.4}, next {mb:.4}, best neighbour {mmin:.4}; synthetic wins {wins}/{}", scores.len());
+    eprintln!("chamfer (m²): synthetic {ms:.4}, previous {ma:.4}, next {mb:.4}, best neighbour {mmin:.4}; synthetic wins {wins}/{}", scores.len());
     for (i, s) in scores.iter().enumerate() {
         eprintln!("  interval {i}: synthetic {:.4} previous {:.4} next {:.4}", s.0, s.1, s.2);
     }
@@ -380,9 +380,9 @@ fn dds_pandaset_replay_at_real_time_doubles_the_rate() {
         eprintln!("latency (completing input published → synthetic published): p50 {p50:.1} ms, max {max:.1} ms");
         eprintln!("end to end (synthetic published − its place in real time): p50 {b50:.1} ms, max {bmax:.1} ms");
     }
-    // The rigid baseline moves the nearer real sweep (at the midpoint: the earlier one), so while the ego stands
-    // still (the first ~2.5 s) it equals that neighbour and beats both only where the earlier one was the closer;
-    // on average it is closer than either neighbour.
+    // Rigid ego-motion with the blend (src/model/blend.rs): closer than either real neighbour in most intervals
+    // and on average.
+    assert!(2 * wins > scores.len(), "synthetic closer than both neighbours in only {wins}/{}", scores.len());
     assert!(ms < ma && ms < mb, "on average synthetic {ms} vs neighbours {ma}, {mb}");
 
     // /diagnostics at 1 Hz of bag time (play --clock drives the node's sim time), with the engine's numbers.

@@ -70,7 +70,9 @@ pub fn load_bag(path: &Path, topic: &str) -> anyhow::Result<Sequence> {
 /// How to run an evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EvalOptions {
-    /// Evaluate only the first N windows.
+    /// Leave out the first K windows (to study a stretch of a sequence).
+    pub skip: usize,
+    /// Evaluate only the first N windows (after `skip`).
     pub windows: Option<usize>,
     /// Random subsample of every frame to this many points (LiDAR; `None`: full resolution).
     pub points: Option<usize>,
@@ -134,8 +136,12 @@ pub fn evaluate(
             sequence.frames.len()
         );
     }
+    windows.drain(..options.skip.min(windows.len()));
     if let Some(n) = options.windows {
         windows.truncate(n);
+    }
+    if windows.is_empty() {
+        anyhow::bail!("{}: --skip-windows {} leaves no window to evaluate", sequence.name, options.skip);
     }
     let preparation = Preparation {
         lidar_crop: sequence.kind == DatasetKind::Lidar,
@@ -240,7 +246,7 @@ mod tests {
             .map(|i| Cloud::from_xyz("l", Time::from_nanos(i * 100_000_000), vec![[10.0 + i as f32, 0.0, 0.0]]))
             .collect();
         let seq = Sequence { name: "line".into(), kind: DatasetKind::Lidar, frames };
-        let options = EvalOptions { windows: None, points: None, seed: 0 };
+        let options = EvalOptions { skip: 0, windows: None, points: None, seed: 0 };
         let report = evaluate(&seq, &mut NearestSweep::new(), &options, |_, _| {}).unwrap();
         assert_eq!(report.windows, 1);
         assert_eq!(report.cd_frames, [2.0, 8.0, 2.0]);
@@ -252,9 +258,13 @@ mod tests {
     fn too_few_frames_is_a_clear_error() {
         let frames = (0..12).map(|i| Cloud::from_xyz("l", Time::from_nanos(i * 1000), vec![[5.0, 0.0, 0.0]])).collect();
         let seq = Sequence { name: "short".into(), kind: DatasetKind::Lidar, frames };
-        let err =
-            evaluate(&seq, &mut NearestSweep::new(), &EvalOptions { windows: None, points: None, seed: 0 }, |_, _| {})
-                .unwrap_err();
+        let err = evaluate(
+            &seq,
+            &mut NearestSweep::new(),
+            &EvalOptions { skip: 0, windows: None, points: None, seed: 0 },
+            |_, _| {},
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("13 consecutive frames"), "{err}");
     }
 }

@@ -5,6 +5,7 @@
 //! `Cloud`s; they know nothing of ROS.
 
 pub mod baselines;
+pub mod blend;
 pub mod fit;
 pub mod flow;
 pub mod losses;

@@ -2,7 +2,10 @@
 //! at the requested time, and move the nearer real sweep by the motion between its pose and that one.
 //!
 //! Exact for a static world seen by a moving sensor; everything that moves on its own stays where the nearer
-//! sweep saw it.
+//! sweep saw it, unless `blend` is on (the default): then the other sweep of the interval is moved to t as well
+//! and the nearer one's points are blended towards it ([`crate::model::blend`]). Measured on the PandaSet bag at
+//! 5 Hz (every other sweep withheld, `tests/interpolation.rs`): the blend is what makes the midpoint sweep closer
+//! to the withheld one than either real neighbour in most intervals, not only on average.
 
 use std::time::Instant;
 
@@ -11,6 +14,8 @@ use nalgebra::{Isometry3, Point3};
 use super::icp::{IcpConfig, PointToPlaneIcp};
 use super::se3::interpolate;
 use crate::cloud::{Cloud, Time};
+use crate::metrics::NearestNeighbors;
+use crate::model::blend::{blend_towards, BlendConfig};
 use crate::model::output::moved_sweep;
 use crate::model::{check_window, FitReport, ModelError, SceneModel, WindowTimes, WINDOW_LEN};
 
@@ -19,6 +24,7 @@ use crate::model::{check_window, FitReport, ModelError, SceneModel, WindowTimes,
 #[serde(default, deny_unknown_fields)]
 pub struct RigidConfig {
     pub icp: IcpConfig,
+    pub blend: BlendConfig,
 }
 
 struct Fitted {
@@ -26,6 +32,8 @@ struct Fitted {
     times: WindowTimes,
     /// Pose of each sweep's sensor frame in the first sweep's frame.
     poses: [Isometry3<f64>; WINDOW_LEN],
+    /// k-d trees of the sweeps in their own frames, built when a blend first needs one.
+    trees: [Option<NearestNeighbors>; WINDOW_LEN],
 }
 
 /// The rigid ego-motion baseline.
@@ -61,29 +69,44 @@ impl SceneModel for RigidEgoMotion {
             step = icp.register(&window[k].xyz, step).pose;
             poses[k] = poses[k - 1] * step;
         }
-        self.fitted = Some(Fitted { sweeps: window.to_vec(), times: WindowTimes::of(window), poses });
+        let trees = Default::default();
+        self.fitted = Some(Fitted { sweeps: window.to_vec(), times: WindowTimes::of(window), poses, trees });
         Ok(FitReport { wall: start.elapsed(), ..Default::default() })
     }
 
     fn predict(&mut self, stamp: Time) -> Result<Cloud, ModelError> {
-        let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
+        let blend = self.config.blend;
+        let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         fitted.times.check_inside(stamp)?;
         let tau = fitted.times.normalised(stamp);
         let frame_times = fitted.times.frame_times();
         let a = (0..WINDOW_LEN - 1).rfind(|&i| frame_times[i] <= tau).unwrap_or(0);
         let s = ((tau - frame_times[a]) / (frame_times[a + 1] - frame_times[a])).clamp(0.0, 1.0);
         let pose_at_t = interpolate(&fitted.poses[a], &fitted.poses[a + 1], s);
-        let k = fitted.times.nearest(stamp);
+        // The nearer end of the interval is moved; the other one is blended in.
+        let (k, other, weight) = if s <= 0.5 { (a, a + 1, s) } else { (a + 1, a, 1.0 - s) };
         let motion = pose_at_t.inverse() * fitted.poses[k];
-        let source = &fitted.sweeps[k];
-        let xyz = source
-            .xyz
-            .iter()
-            .map(|p| {
-                let q = motion * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                [q.x as f32, q.y as f32, q.z as f32]
-            })
-            .collect();
-        Ok(moved_sweep(source, xyz, stamp))
+        let moved: Vec<[f32; 3]> = fitted.sweeps[k].xyz.iter().map(|p| transform(&motion, p)).collect();
+        if !blend.enabled || weight <= 0.0 {
+            return Ok(moved_sweep(&fitted.sweeps[k], moved, stamp));
+        }
+        let other_motion = pose_at_t.inverse() * fitted.poses[other];
+        let other_inverse = other_motion.inverse();
+        let tree = fitted.trees[other].get_or_insert_with(|| NearestNeighbors::new(&fitted.sweeps[other].xyz));
+        let xyz = blend_towards(
+            &moved,
+            tree,
+            &fitted.sweeps[other].xyz,
+            |p| transform(&other_inverse, p),
+            |p| transform(&other_motion, p),
+            weight as f32,
+            blend.radius,
+        );
+        Ok(moved_sweep(&fitted.sweeps[k], xyz, stamp))
     }
+}
+
+fn transform(motion: &Isometry3<f64>, p: &[f32; 3]) -> [f32; 3] {
+    let q = motion * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+    [q.x as f32, q.y as f32, q.z as f32]
 }

@@ -196,7 +196,7 @@ fn dhb_comparison() {
         losses: LossConfig { emd_weight: 50.0, smooth_weight: 0.0, ..LossConfig::default() },
         ..FitConfig::default()
     };
-    let options = EvalOptions { windows: Some(windows), points: None, seed: 0 };
+    let options = EvalOptions { skip: env("NG_SKIP", 0), windows: Some(windows), points: None, seed: 0 };
     let base = NeuroGaussConfig { width, fit, ..NeuroGaussConfig::default() };
     let mut models: Vec<(String, Box<dyn SceneModel>)> =
         vec![("neuralpci".into(), Box::new(neuralpci(NeuralPciConfig { width, fit })))];
