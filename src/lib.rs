@@ -4,6 +4,7 @@
 //! The algorithm (`cloud`, `metrics`, `sim`) knows nothing of ROS; only `bag` sees messages and files.
 
 pub mod bag;
+pub mod bench;
 pub mod cloud;
 pub mod demo;
 pub mod eval;

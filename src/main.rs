@@ -60,6 +60,9 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Real-time benchmark on a bag: fit, prediction and latency per window as the node runs them, peak RSS, and
+    /// accuracy against the same model at 20× the compute (JSON with --json).
+    Bench(lidar_upsampler::bench::cli::BenchArgs),
     /// Upsample a recording: every topic copied unchanged, synthetic sweeps added on TOPIC/upsampled.
     Bag(lidar_upsampler::offline::cli::BagArgs),
     /// Simulate a drive, upsample it ×3, score against ground truth; write a bag, a picture and a summary.
@@ -91,6 +94,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 print!("{summary}");
             }
         }
+        Command::Bench(args) => lidar_upsampler::bench::cli::run_bench_command(&args)?,
         Command::Bag(args) => lidar_upsampler::offline::cli::run_bag_command(&args)?,
         Command::Demo(args) => lidar_upsampler::demo::cli::run_demo_command(&args)?,
         Command::Node(args) => lidar_upsampler::ros::cli::run_node_command(&args)?,

@@ -120,6 +120,17 @@ pub fn median(values: &[f64]) -> f64 {
     }
 }
 
+/// The nearest-rank `p`-quantile of a list, 0 ≤ p ≤ 1 (`NaN` for none): p95 of 20 values is the 19th.
+pub fn percentile(values: &[f64], p: f64) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let rank = (p * v.len() as f64).ceil().max(1.0) as usize;
+    v[rank.min(v.len()) - 1]
+}
+
 /// Runs the paper protocol over `sequence` with `model`; `progress(done, total)` is called after each window.
 pub fn evaluate(
     sequence: &Sequence,
@@ -231,6 +242,16 @@ impl EvalReport {
 mod tests {
     use super::*;
     use crate::model::NearestSweep;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let v: Vec<f64> = (1..=20).map(f64::from).collect();
+        assert_eq!(percentile(&v, 0.95), 19.0);
+        assert_eq!(percentile(&v, 1.0), 20.0);
+        assert_eq!(percentile(&v, 0.0), 1.0);
+        assert_eq!(percentile(&[3.0], 0.5), 3.0);
+        assert!(percentile(&[], 0.5).is_nan());
+    }
 
     #[test]
     fn median_of_odd_and_even_lists() {

@@ -48,6 +48,10 @@ pub struct FitConfig {
     pub min_improvement: f32,
     pub losses: LossConfig,
     pub assembly: Assembly,
+    /// Start each window's fit from the previous window's network instead of a fresh one. A sliding window
+    /// shares three of its four sweeps with the one before, and in window-normalised time the flow it learned
+    /// (mostly a function of t_dst − t_src) carries over, so far fewer iterations reach the same loss.
+    pub warm_start: bool,
 }
 
 impl Default for FitConfig {
@@ -62,29 +66,51 @@ impl Default for FitConfig {
             min_improvement: 1e-3,
             losses: LossConfig::default(),
             assembly: Assembly::Nearest,
+            warm_start: false,
         }
     }
 }
 
-/// Runs the optimisation; returns the loss curve and whether it diverged. The network's parameters end at the
-/// best iterate.
-pub fn fit_network(
-    net: &mut dyn FlowNetwork,
-    frames: &[Vec<[f32; 3]>],
-    times: &[f32; 4],
-    config: &FitConfig,
-) -> FitReport {
-    let start = Instant::now();
-    net.prepare(frames, times);
-    let mut losses = WindowLosses::new(config.losses, frames, &SOURCES);
-    let mut adam = Adam::new(if config.weight_decay > 0.0 {
+/// The optimiser a fit with `config` uses.
+pub fn optimizer(config: &FitConfig) -> Adam {
+    Adam::new(if config.weight_decay > 0.0 {
         AdamConfig {
             weight_decay: crate::nn::WeightDecay::Decoupled(config.weight_decay),
             ..AdamConfig::adamw(config.lr)
         }
     } else {
         AdamConfig::adam(config.lr)
-    });
+    })
+}
+
+/// Runs the optimisation from the network's current parameters with a fresh optimiser; returns the loss curve
+/// and whether it diverged. The network's parameters end at the best iterate.
+pub fn fit_network(
+    net: &mut dyn FlowNetwork,
+    frames: &[Vec<[f32; 3]>],
+    times: &[f32; 4],
+    config: &FitConfig,
+) -> FitReport {
+    fit_network_with(net, &mut optimizer(config), frames, times, config)
+}
+
+/// [`fit_network`] continuing with the optimiser `adam` (a warm start keeps its moment estimates: a fresh Adam's
+/// first steps move every parameter by about the learning rate, whatever its gradient, and would shake a
+/// converged network).
+pub fn fit_network_with(
+    net: &mut dyn FlowNetwork,
+    adam: &mut Adam,
+    frames: &[Vec<[f32; 3]>],
+    times: &[f32; 4],
+    config: &FitConfig,
+) -> FitReport {
+    let start = Instant::now();
+    if config.warm_start {
+        net.prepare_warm(frames, times);
+    } else {
+        net.prepare(frames, times);
+    }
+    let mut losses = WindowLosses::new(config.losses, frames, &SOURCES);
     let mut curve = Vec::with_capacity(config.iterations);
     let mut best = (f32::INFINITY, net.params().values().to_vec());
     let mut since_improvement = 0;
@@ -129,6 +155,7 @@ pub fn fit_network(
 
 struct Fitted<N> {
     network: N,
+    optimizer: Adam,
     sweeps: Vec<Cloud>,
     times: WindowTimes,
 }
@@ -182,9 +209,12 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 }
             })
             .collect();
-        let mut network = (self.make)(self.config.seed);
-        let report = fit_network(&mut network, &frames, &tau, &self.config);
-        self.fitted = Some(Fitted { network, sweeps: window.to_vec(), times });
+        let (mut network, mut optimizer) = match self.fitted.take() {
+            Some(previous) if self.config.warm_start => (previous.network, previous.optimizer),
+            _ => ((self.make)(self.config.seed), optimizer(&self.config)),
+        };
+        let report = fit_network_with(&mut network, &mut optimizer, &frames, &tau, &self.config);
+        self.fitted = Some(Fitted { network, optimizer, sweeps: window.to_vec(), times });
         Ok(report)
     }
 

@@ -10,6 +10,12 @@ pub trait FlowNetwork: Send {
     /// (e.g. to initialise Gaussians from the points).
     fn prepare(&mut self, _frames: &[Vec<[f32; 3]>], _times: &[f32; 4]) {}
 
+    /// Called instead of `prepare` when the fit continues from the previous window's parameters (a warm start):
+    /// whatever was learned stays; only caches tied to the old window's points are dropped.
+    fn prepare_warm(&mut self, frames: &[Vec<[f32; 3]>], times: &[f32; 4]) {
+        self.prepare(frames, times)
+    }
+
     fn params(&self) -> &ParamStore;
     fn params_mut(&mut self) -> &mut ParamStore;
 

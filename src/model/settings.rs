@@ -63,6 +63,20 @@ impl ModelSettings {
     }
 
     /// A fresh, unfitted model of the given kind.
+    /// The same model at `scale`× the compute: learned models fit `scale`× the iterations from a fresh network
+    /// (no warm start, no early stop); the rigid baseline runs `scale`× the ICP iterations.
+    pub fn scaled_compute(&self, scale: usize) -> Self {
+        let mut out = self.clone();
+        for fit in [&mut out.neuralpci.fit, &mut out.neurogauss.fit] {
+            fit.iterations *= scale;
+            fit.warm_start = false;
+            fit.patience = 0;
+        }
+        out.rigid.icp.max_iterations *= scale;
+        out.rigid.icp.coarse_iterations *= scale;
+        out
+    }
+
     pub fn build(&self, kind: ModelKind) -> Box<dyn SceneModel> {
         match kind {
             ModelKind::Nearest => Box::new(NearestSweep::new()),

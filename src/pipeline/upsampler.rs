@@ -54,6 +54,8 @@ pub struct UpsamplerStats {
     pub outputs_dropped: u64,
     pub last_fit: Option<Duration>,
     pub last_loss: Option<f32>,
+    /// Wall time of the last synthetic sweep's prediction (the model's `predict`, full resolution).
+    pub last_predict: Option<Duration>,
 }
 
 /// A complete window waiting to be fitted, and the intervals it fills.
@@ -303,7 +305,9 @@ impl Upsampler {
             schedule => schedule.stamps_between(a, b),
         };
         for stamp in stamps {
+            let start = std::time::Instant::now();
             let cloud = self.model.predict(stamp)?;
+            self.stats.last_predict = Some(start.elapsed());
             out.extend(self.emit(cloud, OutputKind::Synthetic));
         }
         out.extend(self.release_originals_up_to(Some(b)));

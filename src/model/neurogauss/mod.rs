@@ -228,6 +228,8 @@ pub struct NeuroGaussNetwork {
     gemm: CpuGemm,
     /// Test hook: keep the first assignments instead of recomputing them per frame.
     freeze_assignments: bool,
+    /// Whether the Gaussians were ever clustered (a warm start clusters only the first time).
+    warmed: bool,
 }
 
 impl NeuroGaussNetwork {
@@ -261,6 +263,7 @@ impl NeuroGaussNetwork {
             ws: Workspace::default(),
             gemm: CpuGemm::detect(),
             freeze_assignments: false,
+            warmed: false,
         }
     }
 
@@ -445,6 +448,17 @@ impl FlowNetwork for NeuroGaussNetwork {
             deform.set_graph(&init.mean, self.config.graph_neighbors, &mut self.ws.deform);
         }
         self.ws.assigned = false;
+    }
+
+    /// Keeps the learned Gaussians (re-clustering would renumber them under their learned residuals and
+    /// graph): only the cached assignments of the old window's points go.
+    fn prepare_warm(&mut self, frames: &[Vec<[f32; 3]>], times: &[f32; 4]) {
+        if self.gauss.is_some() && self.warmed {
+            self.ws.assigned = false;
+            return;
+        }
+        self.warmed = true;
+        self.prepare(frames, times)
     }
 
     fn params(&self) -> &ParamStore {
