@@ -7,12 +7,15 @@
 //!
 //! Output assembly (`Assembly`): `nearest` warps the nearer middle frame to t (the papers' way: N points, the
 //! sensor's own ring structure); `fused` warps both middle frames, merges them and resamples to the nearer frame's
-//! point count (fills occlusions either frame misses, but mixes two scan patterns).
+//! point count (fills occlusions either frame misses, but mixes two scan patterns); `blended` warps both and
+//! moves each point of the nearer one towards its nearest neighbour in the other by the other's time share
+//! ([`crate::model::blend`]; the nearer frame's points, order and count).
 
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use super::blend::blend_towards;
 use super::flow::FlowNetwork;
 use super::losses::{LossConfig, WindowLosses};
 use super::output::moved_sweep;
@@ -30,6 +33,7 @@ pub enum Assembly {
     #[default]
     Nearest,
     Fused,
+    Blended,
 }
 
 /// Settings shared by the learned models' fits.
@@ -48,6 +52,8 @@ pub struct FitConfig {
     pub min_improvement: f32,
     pub losses: LossConfig,
     pub assembly: Assembly,
+    /// Largest distance to the other frame's point that the `blended` assembly still blends with.
+    pub blend_radius: f32,
     /// Start each window's fit from the previous window's network instead of a fresh one. A sliding window
     /// shares three of its four sweeps with the one before, and in window-normalised time the flow it learned
     /// (mostly a function of t_dst − t_src) carries over, so far fewer iterations reach the same loss.
@@ -66,6 +72,7 @@ impl Default for FitConfig {
             min_improvement: 1e-3,
             losses: LossConfig::default(),
             assembly: Assembly::Nearest,
+            blend_radius: 2.0,
             warm_start: false,
         }
     }
@@ -235,6 +242,18 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 merged.append(&b);
                 let keep = sampling::random_indices(merged.len(), count, self.config.seed ^ stamp.as_nanos() as u64);
                 Ok(merged.select(&keep))
+            }
+            Assembly::Blended => {
+                let other = 3 - nearer;
+                let mut near = self.warp(nearer, stamp)?;
+                let far = self.warp(other, stamp)?;
+                let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs();
+                if weight > 0.0 {
+                    let tree = crate::metrics::NearestNeighbors::new(&far.xyz);
+                    let same = |p: &[f32; 3]| *p;
+                    near.xyz = blend_towards(&near.xyz, &tree, &far.xyz, same, same, weight as f32, self.config.blend_radius);
+                }
+                Ok(near)
             }
         }
     }
