@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::blend::blend_towards;
 use super::flow::FlowNetwork;
+use super::shared_flow::shared_flow;
 use super::losses::{LossConfig, WindowLosses};
 use super::output::moved_sweep;
 use super::{check_window, FitReport, ModelError, SceneModel, WindowTimes};
@@ -54,6 +55,9 @@ pub struct FitConfig {
     pub assembly: Assembly,
     /// Largest distance to the other frame's point that the `blended` assembly still blends with.
     pub blend_radius: f32,
+    /// Predict at full resolution with one network evaluation per voxel of this edge (0: every point;
+    /// [`crate::model::shared_flow`]).
+    pub predict_voxel: f32,
     /// Start each window's fit from the previous window's network instead of a fresh one. A sliding window
     /// shares three of its four sweeps with the one before, and in window-normalised time the flow it learned
     /// (mostly a function of t_dst − t_src) carries over, so far fewer iterations reach the same loss.
@@ -73,6 +77,7 @@ impl Default for FitConfig {
             losses: LossConfig::default(),
             assembly: Assembly::Nearest,
             blend_radius: 2.0,
+            predict_voxel: 0.0,
             warm_start: false,
         }
     }
@@ -189,7 +194,8 @@ impl<N: FlowNetwork> LearnedModel<N> {
         let frame_times = fitted.times.frame_times();
         let (t_src, t_dst) = (frame_times[source] as f32, fitted.times.normalised(stamp) as f32);
         let sweep = &fitted.sweeps[source];
-        let flow = fitted.network.predict(&sweep.xyz, t_src, t_dst);
+        let network = &mut fitted.network;
+        let flow = shared_flow(&sweep.xyz, self.config.predict_voxel, |points| network.predict(points, t_src, t_dst));
         let xyz = sweep.xyz.iter().zip(&flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect();
         Ok(moved_sweep(sweep, xyz, stamp))
     }

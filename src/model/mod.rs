@@ -13,6 +13,7 @@ pub mod neuralpci;
 pub mod neurogauss;
 pub mod output;
 pub mod settings;
+pub mod shared_flow;
 #[cfg(test)]
 pub(crate) mod test_scenes;
 
