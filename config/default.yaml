@@ -55,6 +55,14 @@
           # Largest distance (m) to the other sweep's point that is still the same surface.
           radius: 2.0
 
-    # ---- node (src/ros) ------------------------------------------------------------------------------------
-    # Reserved for the node's own parameters (QoS depths, reliability, queue, diagnostics), which only the node
-    # reads; the offline tools ignore them. Filled in with the node.
+    # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
+    # points_in history depth (best effort, keep last).
+    input_qos_depth: 5
+    # points_out history depth (keep last): bounds what a reliable writer holds for a slow reader.
+    output_qos_depth: 10
+    # points_out reliability: reliable or best_effort.
+    output_reliability: reliable
+    # Sweeps queued for the worker; the oldest are dropped beyond this.
+    queue_depth: 8
+    # Period of /diagnostics (s, node clock).
+    diagnostics_period_s: 1.0

@@ -1,13 +1,16 @@
 # lidar_upsampler — low-latency parameters (a ROS 2 params file).
 #
-# For a robot that needs the synthetic sweeps as soon as possible: the newest interval is filled (no extra sweep
-# of latency), ICP is coarser and shorter, and the real sweeps are republished so that the output is one uniform
-# stream. `lidar_upsampler node --ros-args --params-file config/realtime.yaml`.
+# NeuroGauss4D-PCI inside one 10 Hz sweep period on 2 CPU cores: a small network (W = 32, 16 Gaussians) fitted
+# on 1024 points per sweep, 5 iterations per window from the previous window's network (warm start: three of the
+# four sweeps are shared), predicted at full resolution with one evaluation per 0.6 m voxel. The newest interval
+# is filled (no extra sweep of latency) and the real sweeps are republished so the output is one uniform stream.
+# Measured with `lidar_upsampler bench --bag ../shared/data/pandaset-002 --topic /pandar64/points --config
+# config/realtime.yaml` (README, "Real time"). `lidar_upsampler node --ros-args --params-file config/realtime.yaml`.
 /**:
   ros__parameters:
     # ---- engine (src/pipeline/params.rs) -------------------------------------------------------------------
-    # Scene model: nearest or rigid (neural models are added as they land). rigid costs a few ms per window.
-    model: rigid
+    # Scene model: nearest, rigid, neuralpci or neurogauss.
+    model: neurogauss
     # latest: fill between the newest two sweeps (lowest latency; the model sees no sweep after the interval).
     interval: latest
     # A step between consecutive sweeps longer than this (s) starts a new window.
@@ -48,6 +51,47 @@
           # Largest distance (m) to the other sweep's point that is still the same surface.
           radius: 2.0
 
-    # ---- node (src/ros) ------------------------------------------------------------------------------------
-    # Reserved for the node's own parameters (QoS depths, reliability, queue, diagnostics); filled in with the
-    # node. A real-time setup wants shallow queues here.
+      neurogauss:
+        # Latent width W of the 4D field and the head (the paper's 128 costs ~15× more).
+        width: 32
+        # Hidden W→W layers of the field (NeuralPCI: 5).
+        field_layers: 2
+        # Hidden W→W layers of the head (NeuralPCI: 1).
+        head_layers: 1
+        # Gaussians M.
+        gaussians: 16
+        # Gaussian feature width F.
+        feature_dim: 16
+        # Width of the deformation graph's convolutions.
+        deform_width: 32
+        # Attention width of the latent–geometric fusion.
+        attention_dim: 16
+        # EM iterations of the Gaussian clustering (run once: a warm start keeps the Gaussians).
+        cluster_iterations: 3
+        fit:
+          # Adam steps per window.
+          iterations: 5
+          # Adam learning rate.
+          lr: 0.003
+          # Continue from the previous window's network and optimiser state.
+          warm_start: true
+          # Fitting subsample per sweep.
+          fit_points: 1024
+          # The nearer sweep warped to t (one full-resolution prediction).
+          assembly: nearest
+          # One network evaluation per voxel of this edge (m) at full resolution.
+          predict_voxel: 0.6
+
+    # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
+    # points_in history depth (best effort, keep last): shallow, the newest sweep matters.
+    input_qos_depth: 2
+    # points_out history depth (keep last): bounds what a reliable writer holds for a slow reader.
+    output_qos_depth: 4
+    # points_out reliability. best_effort (sensor-data QoS, as LiDAR drivers publish): the writer keeps only
+    # output_qos_depth clouds. A reliable rustdds writer holds every cloud until all readers acknowledge it and
+    # frees acknowledged ones only every 6 s (README, "Memory"); subscribe with best-effort QoS (RViz: Best Effort).
+    output_reliability: best_effort
+    # Sweeps queued for the worker; the oldest are dropped beyond this.
+    queue_depth: 4
+    # Period of /diagnostics (s, node clock).
+    diagnostics_period_s: 1.0

@@ -175,6 +175,25 @@ fn received_cloud(meta: &Value) -> (PointCloud2, Cloud) {
 }
 
 /// Every 4th point (the same stride for every cloud, so a moved copy of a sweep keeps its points).
+/// The node's closing summary line (`shutting down: key=value …`).
+fn shutdown_summary(node: &Proc) -> String {
+    let log = node.log();
+    let line = log.lines().find(|l| l.contains("shutting down:")).unwrap_or_else(|| panic!("no summary:\n{log}"));
+    line[line.find("shutting down").unwrap()..].to_string()
+}
+
+fn summary_count(summary: &str, key: &str) -> usize {
+    let at = summary.find(&format!(" {key}=")).unwrap_or_else(|| panic!("{key} in {summary}")) + key.len() + 2;
+    summary[at..].split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
+}
+
+/// Resident memory of a process now, MiB (`/proc/PID/status`).
+fn rss_mib(pid: u32) -> f64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    let kib = status.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1));
+    kib.and_then(|k| k.parse::<f64>().ok()).unwrap_or(0.0) / 1024.0
+}
+
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     v[((v.len() - 1) as f64 * p).round() as usize]
@@ -298,13 +317,9 @@ fn dds_pandaset_replay_at_real_time_doubles_the_rate() {
     let diags = result["diagnostics"].as_array().unwrap();
     let last = &diags.last().expect("diagnostics arrived")["status"][0]["values"];
     // The node's closing summary (diagnostics stop with the bag's clock).
-    let log = node.log();
-    let summary = log.lines().find(|l| l.contains("shutting down:")).unwrap_or_else(|| panic!("no summary:\n{log}"));
-    let count = |key: &str| -> usize {
-        let at = summary.find(&format!("{key}=")).unwrap_or_else(|| panic!("{key} in {summary}")) + key.len() + 1;
-        summary[at..].split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
-    };
-    eprintln!("{}", &summary[summary.find("shutting down").unwrap()..]);
+    let summary = shutdown_summary(&node);
+    let count = |key: &str| summary_count(&summary, key);
+    eprintln!("{summary}");
     assert_eq!(count("synthetic_published"), synthetic.len(), "every synthetic sweep published was received");
     assert_eq!(count("malformed_inputs"), 0);
     assert_eq!(
@@ -406,6 +421,83 @@ fn dds_pandaset_replay_at_real_time_doubles_the_rate() {
         assert!(last.get(key).is_some(), "diagnostics key {key}: {last}");
     }
     assert_eq!(last["malformed_inputs"], "0");
+}
+
+/// Issue #5 on real DDS: the full 10 Hz bag played at real time into the node with `config/realtime.yaml`
+/// (NeuroGauss4D-PCI, warm start, best-effort output). Every window is fitted or counted as skipped, and the count
+/// is printed (the target, none skipped, is a speed figure checked with the release build: README "Real time").
+/// A second subscriber of `points_out` hangs (SIGSTOP) as soon as the sweeps flow; the node must go on serving
+/// the live one, and its memory must stay inside the 500 MiB budget while it publishes ~70 clouds of 2 MB (the
+/// best-effort writer keeps `output_qos_depth` of them; a reliable rustdds writer with a stalled reliable reader
+/// keeps every one: measured 620 MiB after 20 s, README "Memory").
+#[test]
+fn dds_realtime_config_at_full_rate_with_a_stalled_reader() {
+    if !in_private_netns("dds_realtime_config_at_full_rate_with_a_stalled_reader") {
+        return;
+    }
+    assert_eq!(interfaces(), ["lo"], "only loopback");
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
+    let bag = common::data("pandaset-002");
+    let sweeps = BagReader::open(&bag).unwrap().topic(TOPIC).unwrap().message_count as usize;
+
+    let listen = |name: &'static str| {
+        let args = ["listen", "--meta-only", "/points_out", "--best-effort", "--duration", "60", "--idle", "3"];
+        let mut p = Proc::spawn(name, &mut python_peer(&args), dir);
+        let out = wait_ready(&mut p);
+        (p, out)
+    };
+    let (listener, out) = listen("listener");
+    let (stalled, _stalled_out) = listen("stalled");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/realtime.yaml");
+    let node_args = ["node", "--ros-args", "-r", &format!("points_in:={TOPIC}"), "--params-file"];
+    let mut node = Proc::spawn(
+        "node",
+        Command::new(BIN).args(node_args).args([config.to_str().unwrap(), "-p", "use_sim_time:=true"]),
+        dir,
+    );
+    let mut play = Proc::spawn(
+        "play",
+        Command::new(BIN).args(["play", bag.to_str().unwrap(), "--topics", TOPIC, "--clock", "--delay", "5"]),
+        dir,
+    );
+    // The node's memory every 100 ms while the bag plays (from the first sweep on, ~4 s).
+    let (pid, start) = (node.child.id(), Instant::now());
+    let mut rss = Vec::new();
+    while play.child.try_wait().unwrap().is_none() {
+        assert!(start.elapsed() < Duration::from_secs(40), "play did not finish:\n{}", play.log());
+        if start.elapsed() > Duration::from_millis(5200) {
+            if rss.is_empty() {
+                stalled.signal("-STOP");
+            }
+            rss.push(rss_mib(pid));
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let result = read_json(out, &listener);
+    let (status, _) = node.stop("-INT");
+    stalled.signal("-CONT");
+    assert!(status.success(), "node exit {status}:\n{}", node.log());
+    let summary = shutdown_summary(&node);
+    eprintln!("{summary}");
+    let count = |key: &str| summary_count(&summary, key);
+    let received = result["clouds"]["/points_out"].as_array().unwrap().len();
+    let (half, peak) = (rss[rss.len() / 2], rss.iter().cloned().fold(0.0, f64::max));
+    eprintln!(
+        "node RSS over the bag: {:.1} → {half:.1} (half way) → peak {peak:.1} MiB; live reader got {received}",
+        rss[0]
+    );
+
+    // Latest mode, live: the first two intervals stay empty, every later one is a window fitted or skipped.
+    assert_eq!(count("clouds_received"), sweeps, "every sweep arrived");
+    assert_eq!(count("malformed_inputs"), 0);
+    assert_eq!(count("windows_fitted") + count("windows_skipped"), sweeps - 3, "every window fitted or counted");
+    assert_eq!(count("synthetic_published"), count("windows_fitted"), "one synthetic sweep per fitted window");
+    assert!(count("windows_fitted") * 3 >= sweeps - 3, "a third of the windows fitted even in a test build: {summary}");
+    // Best effort on loopback: the live reader gets nearly everything published.
+    let published = count("synthetic_published") + count("originals_published");
+    assert!(received * 10 >= published * 9, "live reader got {received} of {published}");
+    assert!(peak < 500.0, "node RSS {peak:.1} MiB");
 }
 
 #[test]

@@ -17,9 +17,9 @@ use serde::{Deserialize, Serialize};
 
 use super::blend::blend_towards;
 use super::flow::FlowNetwork;
-use super::shared_flow::shared_flow;
 use super::losses::{LossConfig, WindowLosses};
 use super::output::moved_sweep;
+use super::shared_flow::shared_flow;
 use super::{check_window, FitReport, ModelError, SceneModel, WindowTimes};
 use crate::cloud::{sampling, Cloud, Time};
 use crate::nn::{Adam, AdamConfig};
@@ -257,7 +257,8 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 if weight > 0.0 {
                     let tree = crate::metrics::NearestNeighbors::new(&far.xyz);
                     let same = |p: &[f32; 3]| *p;
-                    near.xyz = blend_towards(&near.xyz, &tree, &far.xyz, same, same, weight as f32, self.config.blend_radius);
+                    near.xyz =
+                        blend_towards(&near.xyz, &tree, &far.xyz, same, same, weight as f32, self.config.blend_radius);
                 }
                 Ok(near)
             }

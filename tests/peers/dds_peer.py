@@ -243,7 +243,7 @@ def diag_json(msg):
 class Recorder:
     """Drains readers on a thread: clouds (optionally saving data), diagnostics, rosout."""
 
-    def __init__(self, p, clouds=(), save_dir=None, meta_only=(), diagnostics=False, rosout=False):
+    def __init__(self, p, clouds=(), save_dir=None, meta_only=(), diagnostics=False, rosout=False, cloud_qos=None):
         self.readers = []
         self.lock = threading.Lock()
         self.clouds = {t: [] for t in list(clouds) + list(meta_only)}
@@ -251,10 +251,11 @@ class Recorder:
         self.rosout = []
         self.save_dir = save_dir
         self.saved = 0
+        cloud_qos = cloud_qos or RELIABLE_QOS
         for t in clouds:
-            self.readers.append(('cloud', t, True, p.reader(t, PointCloud2, RELIABLE_QOS)))
+            self.readers.append(('cloud', t, True, p.reader(t, PointCloud2, cloud_qos)))
         for t in meta_only:
-            self.readers.append(('cloud', t, False, p.reader(t, PointCloud2, RELIABLE_QOS)))
+            self.readers.append(('cloud', t, False, p.reader(t, PointCloud2, cloud_qos)))
         if diagnostics:
             self.readers.append(('diag', '/diagnostics', False, p.reader('/diagnostics', DiagnosticArray, RELIABLE_QOS)))
         if rosout:
@@ -307,14 +308,15 @@ class Recorder:
 def listen(args):
     p = Participant()
     rec = Recorder(p, clouds=args.clouds, save_dir=args.save_dir, meta_only=args.meta_only,
-                   diagnostics=args.diagnostics, rosout=args.rosout)
+                   diagnostics=args.diagnostics, rosout=args.rosout,
+                   cloud_qos=SENSOR_QOS if args.best_effort else RELIABLE_QOS)
     print(json.dumps({'ready': True}), flush=True)
     start = time.monotonic()
     saw_any = False
     while time.monotonic() - start < args.duration:
         time.sleep(0.05)
         with rec.lock:
-            saw_any = saw_any or any(rec.clouds[t] for t in args.clouds)
+            saw_any = saw_any or any(rec.clouds[t] for t in list(args.clouds) + list(args.meta_only))
         if saw_any and args.idle and time.monotonic() - rec.last_activity > args.idle:
             break
     print(json.dumps(rec.finish()), flush=True)
@@ -456,6 +458,7 @@ def main():
     li.add_argument('--rosout', action='store_true')
     li.add_argument('--duration', type=float, default=30)
     li.add_argument('--idle', type=float, default=0)
+    li.add_argument('--best-effort', action='store_true', help='cloud readers best effort (sensor-data QoS)')
     sc = sub.add_parser('scenario')
     sc.add_argument('--node', required=True)
     sc.add_argument('--points-in', required=True)
