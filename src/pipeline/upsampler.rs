@@ -71,8 +71,8 @@ pub struct Upsampler {
     config: UpsamplerConfig,
     window: SweepWindow,
     model: Box<dyn SceneModel>,
-    /// The window the model was last fitted to (for `finish`).
-    fitted: Option<Vec<Cloud>>,
+    /// Stamps of the window the model was last fitted to (for `finish`).
+    fitted: Option<Vec<Time>>,
     pending: Option<Job>,
     /// Real sweeps not yet released, oldest first.
     originals: VecDeque<Cloud>,
@@ -211,7 +211,7 @@ impl Upsampler {
         self.stats.last_fit = Some(report.wall);
         self.stats.last_loss = report.final_loss();
         self.started = true;
-        self.fitted = Some(job.window.clone());
+        self.fitted = Some(job.window.iter().map(|c| c.stamp).collect());
         let mut out = Vec::new();
         for (a, b) in job.intervals {
             out.extend(self.fill_interval(a, b)?);
@@ -231,8 +231,7 @@ impl Upsampler {
     pub fn finish(&mut self) -> Result<Vec<Output>, ModelError> {
         let mut out = self.run_pending()?;
         if self.config.output.fill_edges {
-            if let Some(window) = self.fitted.clone() {
-                let s: Vec<Time> = window.iter().map(|c| c.stamp).collect();
+            if let Some(s) = self.fitted.clone() {
                 let trailing: &[(Time, Time)] = match self.config.window.interval {
                     Interval::Middle => &[(s[2], s[3])],
                     Interval::Latest => &[],
