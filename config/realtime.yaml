@@ -1,7 +1,7 @@
 # lidar_upsampler — low-latency parameters (a ROS 2 params file).
 #
 # NeuroGauss4D-PCI inside one 10 Hz sweep period on 2 CPU cores: a small network (W = 32, 16 Gaussians) fitted
-# on 1024 points per sweep, 4 iterations per window from the previous window's network (warm start: three of the
+# on 1024 points per sweep, 3 iterations per window from the previous window's network (warm start: three of the
 # four sweeps are shared), predicted at full resolution with one evaluation per 0.6 m voxel. The newest interval
 # is filled (no extra sweep of latency) and the real sweeps are republished so the output is one uniform stream.
 # Measured with `lidar_upsampler bench --bag ../shared/data/pandaset-002 --topic /pandar64/points --config
@@ -70,7 +70,7 @@
         cluster_iterations: 3
         fit:
           # Adam steps per window.
-          iterations: 4
+          iterations: 3
           # Adam learning rate.
           lr: 0.003
           # Continue from the previous window's network and optimiser state.

@@ -442,7 +442,17 @@ fn dds_realtime_config_at_full_rate_with_a_stalled_reader() {
     let sweeps = BagReader::open(&bag).unwrap().topic(TOPIC).unwrap().message_count as usize;
 
     let listen = |name: &'static str| {
-        let args = ["listen", "--meta-only", "/points_out", "--best-effort", "--duration", "60", "--idle", "3"];
+        let args = [
+            "listen",
+            "--meta-only",
+            "/points_out",
+            "--best-effort",
+            "--diagnostics",
+            "--duration",
+            "60",
+            "--idle",
+            "3",
+        ];
         let mut p = Proc::spawn(name, &mut python_peer(&args), dir);
         let out = wait_ready(&mut p);
         (p, out)
@@ -487,6 +497,17 @@ fn dds_realtime_config_at_full_rate_with_a_stalled_reader() {
         "node RSS over the bag: {:.1} → {half:.1} (half way) → peak {peak:.1} MiB; live reader got {received}",
         rss[0]
     );
+    // The node's own latency figures (sweep received → its synthetic sweep published), from /diagnostics.
+    let mut latency: Vec<f64> = result["diagnostics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|d| d["status"][0]["values"]["latency_ms"].as_str().and_then(|v| v.parse().ok()))
+        .collect();
+    if !latency.is_empty() {
+        let (p50, max) = (percentile(&mut latency.clone(), 0.5), percentile(&mut latency, 1.0));
+        eprintln!("node latency (received → published, /diagnostics at 1 Hz): p50 {p50:.1} ms, max {max:.1} ms");
+    }
 
     // Latest mode, live: the first two intervals stay empty, every later one is a window fitted or skipped.
     assert_eq!(count("clouds_received"), sweeps, "every sweep arrived");
