@@ -1,13 +1,16 @@
 # lidar_upsampler — best-accuracy parameters (a ROS 2 params file).
 #
-# For offline densification and evaluation, where latency does not matter: the papers' middle interval, a
-# finer and longer ICP, and every interval filled. `lidar_upsampler bag IN OUT --topic T --config
-# config/quality.yaml` (or the node with --params-file).
+# For offline densification and evaluation, where latency does not matter: NeuroGauss4D-PCI fitted on 8192 points
+# per sweep for 100 iterations with strong flow smoothness and the blended assembly, the papers' middle interval,
+# every interval filled. About 40 s per window on 2 cores. On the PandaSet dev bag (README, "Accuracy") it ties
+# the rigid baseline on Chamfer (0.5157 vs 0.5153 m²) and beats it on EMD (99.57 vs 99.62); `model: rigid` (its
+# finer ICP below) is the fast alternative at about 0.1 s per window. `lidar_upsampler bag IN OUT --topic T
+# --config config/quality.yaml` (or the node with --params-file).
 /**:
   ros__parameters:
     # ---- engine (src/pipeline/params.rs) -------------------------------------------------------------------
-    # Scene model: nearest or rigid (the neural models, the most accurate, are added as they land).
-    model: rigid
+    # Scene model: nearest, rigid, neuralpci or neurogauss.
+    model: neurogauss
     # middle: fill between the two middle sweeps of the window (context on both sides; the papers' setting).
     interval: middle
     # A step between consecutive sweeps longer than this (s) starts a new window.
@@ -47,6 +50,22 @@
           enabled: true
           # Largest distance (m) to the other sweep's point that is still the same surface.
           radius: 2.0
+
+      neurogauss:
+        # Latent width W of the 4D field and the head.
+        width: 64
+        fit:
+          # Adam steps per window (many more chase the subsamples' noise: see README, "Real time").
+          iterations: 100
+          # Adam learning rate.
+          lr: 0.001
+          # Fitting subsample per sweep.
+          fit_points: 8192
+          # Both middle sweeps warped to t, the nearer blended towards the other (src/model/blend.rs).
+          assembly: blended
+          losses:
+            # Weight of the kNN flow smoothness (the papers' 1 lets the flow chase sampling noise here).
+            smooth_weight: 10.0
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # points_in history depth (best effort, keep last).
