@@ -1,10 +1,10 @@
 # lidar_upsampler — best-accuracy parameters (a ROS 2 params file).
 #
-# For offline densification and evaluation, where latency does not matter: NeuroGauss4D-PCI fitted on 8192 points
-# per sweep for 100 iterations with strong flow smoothness and the blended assembly, the papers' middle interval,
-# every interval filled. About 40 s per window on 2 cores. On the PandaSet dev bag (README, "Accuracy") it ties
-# the rigid baseline on Chamfer (0.5157 vs 0.5153 m²) and beats it on EMD (99.57 vs 99.62); `model: rigid` (its
-# finer ICP below) is the fast alternative at about 0.1 s per window. `lidar_upsampler bag IN OUT --topic T
+# For offline densification and evaluation, where latency does not matter: NeuroGauss4D-PCI (W = 128) fitted on
+# 8192 points per sweep for 100 iterations, the blended assembly, the papers' middle interval, every interval
+# filled. 23–52 s per window on 2 cores. On the PandaSet dev bag (README, "Accuracy") it scores CD 0.5133 m² /
+# EMD 99.23 against copy-nearest's 0.5286 / 99.48 and rigid's 0.5153 / 99.62; `model: rigid` (its finer ICP
+# below) comes within 0.4 % on Chamfer at about 0.1 s per window. `lidar_upsampler bag IN OUT --topic T
 # --config config/quality.yaml` (or the node with --params-file).
 /**:
   ros__parameters:
@@ -52,10 +52,10 @@
           radius: 2.0
 
       neurogauss:
-        # Latent width W of the 4D field and the head.
-        width: 64
+        # Latent width W of the 4D field and the head (the paper's DHB setting; NeuralPCI used 512).
+        width: 128
         fit:
-          # Adam steps per window (many more chase the subsamples' noise: see README, "Real time").
+          # Adam steps per window.
           iterations: 100
           # Adam learning rate.
           lr: 0.001
@@ -63,9 +63,6 @@
           fit_points: 8192
           # Both middle sweeps warped to t, the nearer blended towards the other (src/model/blend.rs).
           assembly: blended
-          losses:
-            # Weight of the kNN flow smoothness (the papers' 1 lets the flow chase sampling noise here).
-            smooth_weight: 10.0
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # points_in history depth (best effort, keep last).

@@ -10,6 +10,12 @@
 //! point count (fills occlusions either frame misses, but mixes two scan patterns); `blended` warps both and
 //! moves each point of the nearer one towards its nearest neighbour in the other by the other's time share
 //! ([`crate::model::blend`]; the nearer frame's points, order and count).
+//!
+//! `blended` is the default. Measured with `eval` (same fits, only the assembly differs): DHB swing, the 8 hard
+//! windows 88–116, NeuroGauss W=128, 300 iterations (×10³ CD / EMD): nearest 1.560 / 7.605, fused 1.788 / 17.237,
+//! blended 1.517 / 7.505; PandaSet, 7 windows, 8192 points, NeuroGauss W=128, 100 iterations (m² / EMD): nearest
+//! 0.5170 / 99.28, blended 0.5133 / 99.23. `fused` mixes two scan patterns and halves each, which EMD punishes.
+//! The real-time config keeps `nearest`: blending costs a second full-resolution prediction and a k-d tree.
 
 use std::time::Instant;
 
@@ -31,9 +37,9 @@ pub const SOURCES: [usize; 2] = [1, 2];
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Assembly {
-    #[default]
     Nearest,
     Fused,
+    #[default]
     Blended,
 }
 
@@ -75,7 +81,7 @@ impl Default for FitConfig {
             patience: 0,
             min_improvement: 1e-3,
             losses: LossConfig::default(),
-            assembly: Assembly::Nearest,
+            assembly: Assembly::Blended,
             blend_radius: 2.0,
             predict_voxel: 0.0,
             warm_start: false,
