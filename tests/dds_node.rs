@@ -20,6 +20,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use lidar_upsampler::bag::{BagReader, BagWriter, Storage};
+use lidar_upsampler::bench::rss::current_mib;
 use lidar_upsampler::cloud::{decode, Cloud, Header, PointCloud2, PointField, Time};
 use lidar_upsampler::metrics::chamfer;
 use serde_json::Value;
@@ -185,13 +186,6 @@ fn shutdown_summary(node: &Proc) -> String {
 fn summary_count(summary: &str, key: &str) -> usize {
     let at = summary.find(&format!(" {key}=")).unwrap_or_else(|| panic!("{key} in {summary}")) + key.len() + 2;
     summary[at..].split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
-}
-
-/// Resident memory of a process now, MiB (`/proc/PID/status`).
-fn rss_mib(pid: u32) -> f64 {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
-    let kib = status.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1));
-    kib.and_then(|k| k.parse::<f64>().ok()).unwrap_or(0.0) / 1024.0
 }
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
@@ -480,7 +474,7 @@ fn dds_realtime_config_at_full_rate_with_a_stalled_reader() {
             if rss.is_empty() {
                 stalled.signal("-STOP");
             }
-            rss.push(rss_mib(pid));
+            rss.push(current_mib(pid).unwrap_or(0.0));
         }
         std::thread::sleep(Duration::from_millis(100));
     }
