@@ -195,15 +195,22 @@ impl<N: FlowNetwork> LearnedModel<N> {
         &self.config
     }
 
-    fn warp(&mut self, source: usize, stamp: Time) -> Result<Cloud, ModelError> {
+    /// Frame `source`'s points moved to `stamp` by the fitted flow.
+    fn warped_points(&mut self, source: usize, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
         let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         let frame_times = fitted.times.frame_times();
         let (t_src, t_dst) = (frame_times[source] as f32, fitted.times.normalised(stamp) as f32);
         let sweep = &fitted.sweeps[source];
         let network = &mut fitted.network;
         let flow = shared_flow(&sweep.xyz, self.config.predict_voxel, |points| network.predict(points, t_src, t_dst));
-        let xyz = sweep.xyz.iter().zip(&flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect();
-        Ok(moved_sweep(sweep, xyz, stamp))
+        Ok(sweep.xyz.iter().zip(&flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect())
+    }
+
+    /// Frame `source` as a sweep at `stamp` (its layout and attributes, its points moved).
+    fn warp(&mut self, source: usize, stamp: Time) -> Result<Cloud, ModelError> {
+        let xyz = self.warped_points(source, stamp)?;
+        let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
+        Ok(moved_sweep(&fitted.sweeps[source], xyz, stamp))
     }
 }
 
@@ -258,13 +265,13 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             Assembly::Blended => {
                 let other = 3 - nearer;
                 let mut near = self.warp(nearer, stamp)?;
-                let far = self.warp(other, stamp)?;
                 let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs();
                 if weight > 0.0 {
-                    let tree = crate::metrics::NearestNeighbors::new(&far.xyz);
+                    let far = self.warped_points(other, stamp)?;
+                    let tree = crate::metrics::NearestNeighbors::new(&far);
                     let same = |p: &[f32; 3]| *p;
                     near.xyz =
-                        blend_towards(&near.xyz, &tree, &far.xyz, same, same, weight as f32, self.config.blend_radius);
+                        blend_towards(&near.xyz, &tree, &far, same, same, weight as f32, self.config.blend_radius);
                 }
                 Ok(near)
             }
