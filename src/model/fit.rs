@@ -26,6 +26,7 @@ use super::flow::FlowNetwork;
 use super::losses::{LossConfig, WindowLosses};
 use super::output::moved_sweep;
 use super::shared_flow::shared_flow;
+use super::trajectory::{snap, Snap, Trajectories};
 use super::{check_window, FitReport, ModelError, SceneModel, WindowTimes};
 use crate::cloud::{sampling, Cloud, Time};
 use crate::nn::{Adam, AdamConfig};
@@ -41,6 +42,7 @@ pub enum Assembly {
     Fused,
     #[default]
     Blended,
+    Trajectory,
 }
 
 /// Settings shared by the learned models' fits.
@@ -61,6 +63,10 @@ pub struct FitConfig {
     pub assembly: Assembly,
     /// Largest distance to the other frame's point that the `blended` assembly still blends with.
     pub blend_radius: f32,
+    /// How the `trajectory` assembly snaps flowed points onto the real sweeps ([`crate::model::trajectory`]).
+    pub snap: Snap,
+    /// Largest distance from a flowed point to its snapping partner that is still the same surface.
+    pub snap_radius: f32,
     /// Predict at full resolution with one network evaluation per voxel of this edge (0: every point;
     /// [`crate::model::shared_flow`]).
     pub predict_voxel: f32,
@@ -83,6 +89,8 @@ impl Default for FitConfig {
             losses: LossConfig::default(),
             assembly: Assembly::Blended,
             blend_radius: 2.0,
+            snap: Snap::Auto,
+            snap_radius: 2.0,
             predict_voxel: 0.0,
             warm_start: false,
         }
@@ -176,6 +184,8 @@ struct Fitted<N> {
     optimizer: Adam,
     sweeps: Vec<Cloud>,
     times: WindowTimes,
+    /// The middle frames' points followed through the window (the `trajectory` assembly), built on first use.
+    trajectories: [Option<Trajectories>; 2],
 }
 
 /// A learned model as a [`SceneModel`]: a fresh network per window (from `make`), fitted by [`fit_network`].
@@ -204,6 +214,30 @@ impl<N: FlowNetwork> LearnedModel<N> {
         let network = &mut fitted.network;
         let flow = shared_flow(&sweep.xyz, self.config.predict_voxel, |points| network.predict(points, t_src, t_dst));
         Ok(sweep.xyz.iter().zip(&flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect())
+    }
+
+    /// Frame `source`'s points followed through the window: flowed to every other frame time and snapped onto
+    /// that frame's real sweep.
+    fn trajectories(&mut self, source: usize) -> Result<&Trajectories, ModelError> {
+        let slot = source - SOURCES[0];
+        let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
+        if fitted.trajectories[slot].is_none() {
+            let stamps = fitted.times.stamps;
+            let flowed: Vec<Vec<[f32; 3]>> = (0..4)
+                .map(|k| if k == source { Ok(Vec::new()) } else { self.warped_points(source, stamps[k]) })
+                .collect::<Result<_, _>>()?;
+            let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
+            let positions: [Vec<[f32; 3]>; 4] = std::array::from_fn(|k| {
+                let frame = &fitted.sweeps[k].xyz;
+                if k == source {
+                    frame.clone()
+                } else {
+                    snap(&flowed[k], frame, self.config.snap, self.config.snap_radius)
+                }
+            });
+            fitted.trajectories[slot] = Some(Trajectories::new(fitted.times.frame_times(), positions));
+        }
+        Ok(self.fitted.as_ref().and_then(|f| f.trajectories[slot].as_ref()).expect("built above"))
     }
 
     /// Frame `source` as a sweep at `stamp` (its layout and attributes, its points moved).
@@ -240,7 +274,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             _ => ((self.make)(self.config.seed), optimizer(&self.config)),
         };
         let report = fit_network_with(&mut network, &mut optimizer, &frames, &tau, &self.config);
-        self.fitted = Some(Fitted { network, optimizer, sweeps: window.to_vec(), times });
+        self.fitted = Some(Fitted { network, optimizer, sweeps: window.to_vec(), times, trajectories: [None, None] });
         Ok(report)
     }
 
@@ -274,6 +308,11 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                         blend_towards(&near.xyz, &tree, &far, same, same, weight as f32, self.config.blend_radius);
                 }
                 Ok(near)
+            }
+            Assembly::Trajectory => {
+                let xyz = self.trajectories(nearer)?.at(tau);
+                let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
+                Ok(moved_sweep(&fitted.sweeps[nearer], xyz, stamp))
             }
         }
     }

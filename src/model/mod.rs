@@ -16,6 +16,7 @@ pub mod settings;
 pub mod shared_flow;
 #[cfg(test)]
 pub(crate) mod test_scenes;
+pub mod trajectory;
 
 use std::time::Duration;
 

@@ -85,7 +85,11 @@ pub fn neuralpci(config: NeuralPciConfig) -> LearnedModel<NeuralPciNetwork> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::test_scenes::assert_learns_a_translation;
+    use crate::cloud::Cloud;
+    use crate::metrics::chamfer;
+    use crate::model::fit::Assembly;
+    use crate::model::test_scenes::{accelerating_blob, assert_learns_a_translation};
+    use crate::model::SceneModel;
 
     /// A small blob translating at constant velocity: a fitted field must beat copy-nearest at the midpoint.
     #[test]
@@ -95,5 +99,30 @@ mod tests {
             fit: FitConfig { iterations: 150, lr: 3e-3, ..FitConfig::default() },
         });
         assert_learns_a_translation(&mut model);
+    }
+
+    /// The `trajectory` assembly on an accelerating blob: the cubic through the snapped frame positions follows
+    /// the acceleration, the network's own warp and a chord between the middle frames fall behind.
+    #[test]
+    fn the_trajectory_assembly_follows_an_acceleration() {
+        let window: Vec<Cloud> = (0..4).map(|k| accelerating_blob(3 * k)).collect();
+        let fit = |assembly| {
+            let mut model = neuralpci(NeuralPciConfig {
+                width: 32,
+                fit: FitConfig { iterations: 150, lr: 3e-3, assembly, ..FitConfig::default() },
+            });
+            model.fit(&window).unwrap();
+            model
+        };
+        let (mut trajectory, mut nearest) = (fit(Assembly::Trajectory), fit(Assembly::Nearest));
+        for k in [4, 5] {
+            let truth = accelerating_blob(k);
+            let predicted = trajectory.predict(truth.stamp).unwrap();
+            assert_eq!((predicted.len(), predicted.stamp), (300, truth.stamp));
+            let cd_trajectory = chamfer(&predicted.xyz, &truth.xyz);
+            let cd_network = chamfer(&nearest.predict(truth.stamp).unwrap().xyz, &truth.xyz);
+            eprintln!("sweep {k}: trajectory {cd_trajectory:.5}, network {cd_network:.5}");
+            assert!(cd_trajectory < 0.5 * cd_network, "sweep {k}: trajectory {cd_trajectory} vs network {cd_network}");
+        }
     }
 }

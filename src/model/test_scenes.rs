@@ -21,6 +21,11 @@ pub fn translating_blob(k: i64) -> Cloud {
     Cloud::from_xyz("o", Time::from_nanos(k * 100_000_000), blob(300, 0.3 * k as f32))
 }
 
+/// Sweep `k` of a 300-point blob accelerating along x from rest: shifted 0.02·k² after k × 0.1 s.
+pub fn accelerating_blob(k: i64) -> Cloud {
+    Cloud::from_xyz("o", Time::from_nanos(k * 100_000_000), blob(300, 0.02 * (k * k) as f32))
+}
+
 /// Fits `model` to sweeps 0, 3, 6, 9 of the translating blob and checks that the loss at least halves and that
 /// the predicted sweep 4 is more than twice as close (CD) to the truth as copy-nearest.
 pub fn assert_learns_a_translation(model: &mut dyn SceneModel) {
