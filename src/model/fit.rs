@@ -9,13 +9,23 @@
 //! sensor's own ring structure); `fused` warps both middle frames, merges them and resamples to the nearer frame's
 //! point count (fills occlusions either frame misses, but mixes two scan patterns); `blended` warps both and
 //! moves each point of the nearer one towards its nearest neighbour in the other by the other's time share
-//! ([`crate::model::blend`]; the nearer frame's points, order and count).
+//! ([`crate::model::blend`]; the nearer frame's points, order and count); `trajectory` follows each point of the
+//! nearer frame through the window: flowed to the other three frame times, snapped onto those real sweeps, placed
+//! at t on the cubic through its four positions ([`crate::model::trajectory`]; the nearer frame's points too).
 //!
-//! `blended` is the default. Measured with `eval` (same fits, only the assembly differs): DHB swing, the 8 hard
-//! windows 88–116, NeuroGauss W=128, 300 iterations (×10³ CD / EMD): nearest 1.560 / 7.605, fused 1.788 / 17.237,
-//! blended 1.517 / 7.505; PandaSet, 7 windows, 8192 points, NeuroGauss W=128, 100 iterations (m² / EMD): nearest
-//! 0.5170 / 99.28, blended 0.5133 / 99.23. `fused` mixes two scan patterns and halves each, which EMD punishes.
-//! The real-time config keeps `nearest`: blending costs a second full-resolution prediction and a k-d tree.
+//! `blended` is the default: it is the best on LiDAR sweeps, the product's input. Measured with `eval` (same fits,
+//! only the assembly differs):
+//! - PandaSet, 7 windows, 8192 points, NeuroGauss W=128, 100 iterations (m² / EMD): nearest 0.5170 / 99.28,
+//!   blended 0.5133 / 99.23, trajectory (nearest-point snap) 0.5131 / 99.67. Snapping a ring-patterned sweep onto
+//!   another moves points between rings, which EMD punishes.
+//! - DHB swing, all 35 windows, NeuroGauss M=64, 300 iterations (×10³ CD / EMD): blended 0.628 / 2.482,
+//!   **trajectory 0.446 / 1.437** (approximate-EMD snap). On object-scale clouds that see the whole object in
+//!   every frame the trajectory is far better; `config/dhb.yaml` selects it.
+//! - DHB, the 8 hard windows 88–116, W=128, M=32: nearest 1.560 / 7.605, fused 1.788 / 17.237, blended 1.517 /
+//!   7.505. `fused` mixes two scan patterns and halves each, which EMD punishes.
+//!
+//! The real-time config keeps `nearest`: blending costs a second full-resolution prediction and a k-d tree, the
+//! trajectory three of each.
 
 use std::time::Instant;
 

@@ -90,6 +90,7 @@ impl ModelSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::fit::Assembly;
 
     #[test]
     fn yaml_settings_override_defaults_and_reject_typos() {
@@ -97,5 +98,15 @@ mod tests {
         assert_eq!(s.rigid.icp.voxel, 0.25);
         assert_eq!(s.rigid.icp.max_iterations, RigidConfig::default().icp.max_iterations);
         assert!(serde_yaml::from_str::<ModelSettings>("rigid:\n  icp:\n    voxle: 0.25\n").is_err());
+    }
+
+    #[test]
+    fn the_dhb_settings_file_follows_points_through_the_window() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/dhb.yaml");
+        let s = ModelSettings::from_yaml_file(&path).unwrap();
+        for fit in [s.neurogauss.fit, s.neuralpci.fit] {
+            assert_eq!((fit.assembly, fit.iterations, fit.losses.emd_weight), (Assembly::Trajectory, 300, 50.0));
+        }
+        assert_eq!((s.neurogauss.gaussians, s.neuralpci.width), (64, 128));
     }
 }
