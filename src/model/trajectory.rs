@@ -5,10 +5,13 @@
 //! Why: a flow network's displacement at t_dst is only as good as its fit, and between the frame times nothing
 //! pins it down; the real sweeps do pin the frame times. Snapping replaces the network's residual error at each
 //! frame time by a real measurement, and the cubic (Lagrange, through the frames' actual times) uses all four
-//! sweeps, so an accelerating limb follows a curve, not a chord. Measured on DHB swing (first 6 windows,
-//! NeuroGauss M = 64, 300 iterations; CD ×10³): the network at t 0.239, the blend 0.213, a cubic through the
-//! network's own positions at the frame times 0.207, snapped with the approximate EMD match 0.159, with an exact
-//! assignment 0.149, with the nearest neighbour 0.165.
+//! sweeps, so an accelerating limb follows a curve, not a chord. Measured on DHB swing (all 35 windows, the same
+//! NeuroGauss fits: M = 64, 300 iterations; CD ×10³, scored on the fits' flows saved from `eval`): the network at
+//! t 0.656, the blend 0.628, a cubic through the network's own positions at the frame times 0.483, snapped with
+//! the approximate EMD match 0.446 (`eval` itself: 0.446, EMD 1.437 against the blend's 2.482), with an exact
+//! assignment (Hungarian) 0.433, with the nearest point 0.447; a chord between the two snapped middle positions
+//! 0.624. With exact correspondences (DHB's point indices, which no model here uses) the chord scores 0.522 and
+//! the cubic 0.257: the curve matters as much as the matching.
 //!
 //! Snapping: `approx_match` takes a point's partner in the approximate EMD match (its match-weighted mean): one to
 //! one, so two points do not collapse onto one real point; it costs O(n·m) and suits object-scale clouds.
@@ -21,8 +24,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::metrics::{approx_match, NearestNeighbors};
 
-/// Frames up to this size are snapped with the approximate EMD match under [`Snap::Auto`] (8192² distance
-/// evaluations per round take about a second on two cores; 1024² about 20 ms).
+/// Frames up to this size are snapped with the approximate EMD match under [`Snap::Auto`] (its ten rounds each
+/// evaluate all n·m distances three times; `benches/metrics.rs` times it).
 pub const APPROX_MATCH_MAX_POINTS: usize = 4096;
 
 /// How a flowed point is snapped onto a real sweep.
