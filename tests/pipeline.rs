@@ -135,3 +135,42 @@ fn a_jump_back_starts_a_new_output_stream() {
     assert_eq!(stamps_ms(&out, OutputKind::Synthetic), vec![150, 250, 150, 250]);
     assert_eq!(engine.stats().resets, 1);
 }
+
+/// A gap breaks the stream: a warm-started model must start the next window from a fresh network, exactly as
+/// if it had never seen the sweeps before the gap.
+#[test]
+fn a_gap_ends_the_models_warm_start() {
+    use lidar_upsampler::model::fit::FitConfig;
+    use lidar_upsampler::model::neuralpci::{neuralpci, NeuralPciConfig};
+    use lidar_upsampler::model::SceneModel;
+    let model = || {
+        neuralpci(NeuralPciConfig {
+            width: 16,
+            fit: FitConfig { iterations: 5, lr: 3e-3, warm_start: true, ..FitConfig::default() },
+        })
+    };
+    // 64 points on a helix, drifting along x by 0.05 per sweep.
+    let moving = |index: i64| {
+        let points = (0..64)
+            .map(|i| {
+                let a = i as f32 * 0.3;
+                [a.cos() + 0.05 * index as f32, a.sin(), 0.02 * i as f32]
+            })
+            .collect();
+        Cloud::from_xyz("lidar", Time::from_nanos(index * PERIOD_MS * 1_000_000), points)
+    };
+    let after_gap: Vec<Cloud> = (20..24).map(moving).collect();
+    let fresh = model().fit(&after_gap).unwrap().final_loss();
+
+    let fitted_loss = |sweeps: &[i64]| {
+        let mut engine =
+            Upsampler::with_model(config(Schedule::Factor(2), Interval::Middle, false, false), Box::new(model()));
+        for &i in sweeps {
+            engine.push_sweep(moving(i)).unwrap();
+        }
+        engine.stats().last_loss
+    };
+    assert_eq!(fitted_loss(&[0, 1, 2, 3, 4, 20, 21, 22, 23]), fresh);
+    // Without the gap the same window is fitted warm, and ends elsewhere.
+    assert_ne!(fitted_loss(&[16, 17, 18, 19, 20, 21, 22, 23]), fresh);
+}

@@ -326,4 +326,9 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             }
         }
     }
+
+    /// Drops the fitted network, so the next fit starts from a fresh one even with `warm_start`.
+    fn reset(&mut self) {
+        self.fitted = None;
+    }
 }

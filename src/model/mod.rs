@@ -71,6 +71,10 @@ pub trait SceneModel: Send {
     /// The sweep at `stamp`, which must lie inside the fitted window: the layout, frame and attributes of the
     /// window's sweeps, `header.stamp = stamp`, and a per-point time field consistent with it.
     fn predict(&mut self, stamp: Time) -> Result<Cloud, ModelError>;
+
+    /// Forgets everything carried from one window to the next (a warm start): the stream broke (a gap, a jump
+    /// back in time), so the next window is unrelated to the last. Stateless models need do nothing.
+    fn reset(&mut self) {}
 }
 
 /// Checks the shape of a window: four non-empty sweeps, strictly increasing stamps.

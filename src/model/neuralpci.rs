@@ -125,4 +125,25 @@ mod tests {
             assert!(cd_trajectory < 0.5 * cd_network, "sweep {k}: trajectory {cd_trajectory} vs network {cd_network}");
         }
     }
+
+    /// With a warm start the second window's fit continues from the first window's network; after `reset` it
+    /// starts from a fresh one, exactly like a model that never saw the first window.
+    #[test]
+    fn reset_ends_the_warm_start() {
+        let config = NeuralPciConfig {
+            width: 16,
+            fit: FitConfig { iterations: 5, lr: 3e-3, warm_start: true, ..FitConfig::default() },
+        };
+        let first: Vec<Cloud> = (0..4).map(|k| accelerating_blob(3 * k)).collect();
+        let second: Vec<Cloud> = (0..4).map(|k| accelerating_blob(3 * k + 1)).collect();
+        let curve = |model: &mut dyn SceneModel| model.fit(&second).unwrap().losses;
+        let fresh = curve(&mut neuralpci(config));
+        let mut warm = neuralpci(config);
+        warm.fit(&first).unwrap();
+        let continued = curve(&mut warm);
+        assert_ne!(continued, fresh, "the warm start carried nothing over");
+        warm.fit(&first).unwrap();
+        warm.reset();
+        assert_eq!(curve(&mut warm), fresh);
+    }
 }

@@ -163,6 +163,7 @@ impl Upsampler {
                 }
                 self.started = false;
                 self.fitted = None;
+                self.model.reset();
             }
             Admission::Accepted { .. } => {}
         }

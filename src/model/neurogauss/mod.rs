@@ -653,6 +653,10 @@ impl SceneModel for NeuroGaussModel {
         let keep = inlier_indices(&cloud.xyz, self.outliers.neighbors, self.outliers.std_ratio);
         Ok(if keep.len() == cloud.len() { cloud } else { cloud.select(&keep) })
     }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
 }
 
 /// The learned model alone (no outlier post-step).
