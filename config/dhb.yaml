@@ -14,7 +14,7 @@ neurogauss:
     # Each point followed through the window: flowed to every frame time, snapped onto that frame with the
     # approximate EMD match, a cubic through its four positions (src/model/trajectory.rs).
     assembly: trajectory
-    # auto: the approximate EMD match for frames up to 4096 points (DHB's 1024), the nearest point above.
+    # auto: the approximate EMD match for frames up to 8192 points (DHB's 1024), the nearest point above.
     snap: auto
     losses:
       # The papers' DHB loss: Chamfer plus 50 × EMD with the match held fixed.

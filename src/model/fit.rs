@@ -16,8 +16,10 @@
 //! `blended` is the default: it is the best on LiDAR sweeps, the product's input. Measured with `eval` (same fits,
 //! only the assembly differs):
 //! - PandaSet, 7 windows, 8192 points, NeuroGauss W=128, 100 iterations (m² / EMD): nearest 0.5170 / 99.28,
-//!   blended 0.5133 / 99.23, trajectory (nearest-point snap) 0.5131 / 99.67. Snapping a ring-patterned sweep onto
-//!   another moves points between rings, which EMD punishes.
+//!   blended 0.5133 / 99.23, trajectory 0.5134 / 98.63 with the approximate-match snap, 0.5131 / 99.67 with the
+//!   nearest-point snap (a ring-patterned sweep's nearest point is often on another ring). The node predicts
+//!   full-resolution sweeps, too large for the match ([`crate::model::trajectory::APPROX_MATCH_MAX_POINTS`]), so
+//!   there the trajectory would snap to the nearest point and lose to `blended`.
 //! - DHB swing, all 35 windows, NeuroGauss M=64, 300 iterations (×10³ CD / EMD): blended 0.628 / 2.482,
 //!   **trajectory 0.446 / 1.437** (approximate-EMD snap). On object-scale clouds that see the whole object in
 //!   every frame the trajectory is far better; `config/dhb.yaml` selects it.

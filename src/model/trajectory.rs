@@ -19,14 +19,21 @@
 //! [`APPROX_MATCH_MAX_POINTS`] points per frame and `nearest` above. A partner farther than `radius` from where the
 //! flow put the point is another surface (occlusion, a point the other sweep did not see): the flow's position is
 //! kept.
+//!
+//! On LiDAR (PandaSet, 7 windows subsampled to 8192 points, NeuroGauss W=128, 100 iterations; CD m² / EMD) the
+//! trajectory snapped with the approximate match scores 0.5134 / 98.63, with the nearest point 0.5131 / 99.67,
+//! against `blended` 0.5133 / 99.23: the nearest point of a ring-patterned sweep is often on another ring, and
+//! the one-to-one match avoids that. A full-resolution sweep is too large for the match, so the node's default
+//! stays `blended`.
 
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::{approx_match, NearestNeighbors};
 
 /// Frames up to this size are snapped with the approximate EMD match under [`Snap::Auto`] (its ten rounds each
-/// evaluate all n·m distances three times; `benches/metrics.rs` times it).
-pub const APPROX_MATCH_MAX_POINTS: usize = 4096;
+/// evaluate all n·m distances three times: about 2 s per frame at 8192 points on two cores, measured as the
+/// extra wall time of a PandaSet `eval`). Full-resolution LiDAR sweeps are far above it and use `nearest`.
+pub const APPROX_MATCH_MAX_POINTS: usize = 8192;
 
 /// How a flowed point is snapped onto a real sweep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
