@@ -201,9 +201,16 @@ fn dds_runs_only_on_loopback() {
     assert_eq!(interfaces(), ["lo"]);
 }
 
+/// The bag plays at this fraction of real time (on /clock too, so the node's sim time follows it). The test
+/// build's rigid job takes 125–215 ms of the 5 Hz bag's 200 ms period: at full speed a busy machine made the node
+/// skip windows (correct behaviour, but the accuracy checks then saw a different, smaller set of intervals).
+/// Keeping up at full speed is the real-time test's job (`dds_realtime_config_at_full_rate_with_a_stalled_reader`,
+/// and `bench` in release).
+const PANDASET_PLAY_RATE: f64 = 0.75;
+
 #[test]
-fn dds_pandaset_replay_at_real_time_doubles_the_rate() {
-    if !in_private_netns("dds_pandaset_replay_at_real_time_doubles_the_rate") {
+fn dds_pandaset_replay_doubles_the_rate() {
+    if !in_private_netns("dds_pandaset_replay_doubles_the_rate") {
         return;
     }
     assert_eq!(interfaces(), ["lo"], "only loopback");
@@ -276,7 +283,17 @@ fn dds_pandaset_replay_at_real_time_doubles_the_rate() {
     let bag_arg = bag5.to_str().unwrap();
     let mut play = Proc::spawn(
         "play",
-        Command::new(BIN).args(["play", bag_arg, "--topics", TOPIC, "--clock", "--delay", "5"]),
+        Command::new(BIN).args([
+            "play",
+            bag_arg,
+            "--topics",
+            TOPIC,
+            "--clock",
+            "--delay",
+            "5",
+            "--rate",
+            &PANDASET_PLAY_RATE.to_string(),
+        ]),
         dir,
     );
     let played = play.wait_timeout(Duration::from_secs(30)).expect("play finishes");
@@ -366,13 +383,13 @@ fn dds_pandaset_replay_at_real_time_doubles_the_rate() {
         ));
         // Latency, from the DDS writers' source timestamps (same host clock; delivery adds ~1 ms): publish of
         // the synthetic sweep − publish of the input that completed its window (the sweep after b, in middle
-        // mode); and how late it was published behind its place in real time (− publish of a − (t − a)).
+        // mode); and how late it was published behind its place in played time (− publish of a − (t − a) / rate).
         let in_at =
             |stamp: i64| seen_inputs.iter().find(|m| stamp_of(m) == stamp).map(|m| m["source_ts_ns"].as_i64().unwrap());
         let out_ts = s["source_ts_ns"].as_i64().unwrap();
         if let (Some(c), Some(ia)) = (input_stamps.get(k + 1).and_then(|&c| in_at(c)), in_at(a)) {
             latencies.push((out_ts - c) as f64 * 1e-6);
-            behind.push((out_ts - ia - (t - a)) as f64 * 1e-6);
+            behind.push((out_ts - ia) as f64 * 1e-6 - (t - a) as f64 * 1e-6 / PANDASET_PLAY_RATE);
         }
     }
     let wins = scores.iter().filter(|(s, a, b)| s < a && s < b).count();
@@ -387,7 +404,7 @@ fn dds_pandaset_replay_at_real_time_doubles_the_rate() {
         let (p50, max) = (percentile(&mut latencies.clone(), 0.5), percentile(&mut latencies, 1.0));
         let (b50, bmax) = (percentile(&mut behind.clone(), 0.5), percentile(&mut behind, 1.0));
         eprintln!("latency (completing input published → synthetic published): p50 {p50:.1} ms, max {max:.1} ms");
-        eprintln!("end to end (synthetic published − its place in real time): p50 {b50:.1} ms, max {bmax:.1} ms");
+        eprintln!("end to end (synthetic published − its place in played time): p50 {b50:.1} ms, max {bmax:.1} ms");
     }
     // Rigid ego-motion with the blend (src/model/blend.rs): closer than either real neighbour in most intervals
     // and on average.
