@@ -22,6 +22,7 @@ use std::time::{Duration, Instant};
 use lidar_upsampler::bag::{BagReader, BagWriter, Storage};
 use lidar_upsampler::bench::rss::current_mib;
 use lidar_upsampler::cloud::{decode, Cloud, Header, PointCloud2, PointField, Time};
+use lidar_upsampler::eval::percentile;
 use lidar_upsampler::metrics::chamfer;
 use serde_json::Value;
 
@@ -186,11 +187,6 @@ fn shutdown_summary(node: &Proc) -> String {
 fn summary_count(summary: &str, key: &str) -> usize {
     let at = summary.find(&format!(" {key}=")).unwrap_or_else(|| panic!("{key} in {summary}")) + key.len() + 2;
     summary[at..].split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
-}
-
-fn percentile(v: &mut [f64], p: f64) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
 #[test]
@@ -401,8 +397,8 @@ fn dds_pandaset_replay_doubles_the_rate() {
         eprintln!("  interval {i}: synthetic {:.4} previous {:.4} next {:.4}", s.0, s.1, s.2);
     }
     if !latencies.is_empty() {
-        let (p50, max) = (percentile(&mut latencies.clone(), 0.5), percentile(&mut latencies, 1.0));
-        let (b50, bmax) = (percentile(&mut behind.clone(), 0.5), percentile(&mut behind, 1.0));
+        let (p50, max) = (percentile(&latencies, 0.5), percentile(&latencies, 1.0));
+        let (b50, bmax) = (percentile(&behind, 0.5), percentile(&behind, 1.0));
         eprintln!("latency (completing input published → synthetic published): p50 {p50:.1} ms, max {max:.1} ms");
         eprintln!("end to end (synthetic published − its place in played time): p50 {b50:.1} ms, max {bmax:.1} ms");
     }
@@ -509,14 +505,14 @@ fn dds_realtime_config_at_full_rate_with_a_stalled_reader() {
         rss[0]
     );
     // The node's own latency figures (sweep received → its synthetic sweep published), from /diagnostics.
-    let mut latency: Vec<f64> = result["diagnostics"]
+    let latency: Vec<f64> = result["diagnostics"]
         .as_array()
         .unwrap()
         .iter()
         .filter_map(|d| d["status"][0]["values"]["latency_ms"].as_str().and_then(|v| v.parse().ok()))
         .collect();
     if !latency.is_empty() {
-        let (p50, max) = (percentile(&mut latency.clone(), 0.5), percentile(&mut latency, 1.0));
+        let (p50, max) = (percentile(&latency, 0.5), percentile(&latency, 1.0));
         eprintln!("node latency (received → published, /diagnostics at 1 Hz): p50 {p50:.1} ms, max {max:.1} ms");
     }
 
