@@ -25,7 +25,9 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Score a model on real data with the papers' protocol (inputs i, i+4, i+8, i+12; truth i+5, i+6, i+7).
+    /// Score a model on real data: the papers' protocol (inputs i, i+4, i+8, i+12; truth i+5, i+6, i+7), or the
+    /// replay protocol (every K-th sweep in, through the engine as `bag` runs it; the rest scored at full
+    /// resolution).
     Eval {
         /// A DHB sequence: float32 `.npy` of shape [frames, points, 3].
         #[arg(long, conflicts_with = "bag", required_unless_present = "bag")]
@@ -36,14 +38,21 @@ enum Command {
         /// ... and its PointCloud2 topic.
         #[arg(long)]
         topic: Option<String>,
-        #[arg(long, value_enum, default_value = "rigid")]
-        model: ModelKind,
-        /// Model settings (YAML; see config/).
+        /// The model (paper protocol default: rigid; replay: the params file's `model`, else rigid).
+        #[arg(long, value_enum)]
+        model: Option<ModelKind>,
+        /// Paper protocol: model settings (YAML; see config/). Replay: the node's params file (config/*.yaml).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// The protocol; `paper` is the only one.
-        #[arg(long, default_value = "paper", value_parser = ["paper"])]
+        /// `paper` (the papers' windows, subsampled) or `replay` (the engine over every K-th sweep of a bag).
+        #[arg(long, default_value = "paper", value_parser = ["paper", "replay"])]
         protocol: String,
+        /// Replay: keep every K-th sweep as input (2: a 10 Hz recording at 5 Hz).
+        #[arg(long, default_value_t = 2)]
+        factor: usize,
+        /// Replay: score only the first N withheld sweeps.
+        #[arg(long)]
+        intervals: Option<usize>,
         /// Leave out the first K windows.
         #[arg(long, default_value_t = 0)]
         skip_windows: usize,
@@ -99,7 +108,28 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => lidar_upsampler::demo::cli::run_demo_command(&args)?,
         Command::Node(args) => lidar_upsampler::ros::cli::run_node_command(&args)?,
         Command::Play(args) => lidar_upsampler::ros::cli::run_play_command(&args)?,
-        Command::Eval { dhb, bag, topic, model, config, protocol: _, skip_windows, windows, points, seed, json } => {
+        Command::Eval { bag: Some(bag), topic, model, config, protocol, factor, intervals, json, .. }
+            if protocol == "replay" =>
+        {
+            let sequence = eval::load_bag(&bag, topic.as_deref().expect("clap requires --topic"))?;
+            let engine = lidar_upsampler::offline::resolve_engine(config.as_deref(), model, None)?.engine;
+            let options = eval::ReplayOptions { factor, intervals };
+            let bar = progress_bar(0, &format!("replay {}", engine.model.kind.name()));
+            let report = eval::replay(&sequence, engine, &options, |done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            print!("{}", report.table());
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
+            }
+        }
+        Command::Eval { protocol, .. } if protocol == "replay" => {
+            anyhow::bail!("--protocol replay needs --bag and --topic (a DHB sequence has no sweeps to withhold)")
+        }
+        Command::Eval { dhb, bag, topic, model, config, skip_windows, windows, points, seed, json, .. } => {
+            let model = model.unwrap_or(ModelKind::Rigid);
             let settings = match &config {
                 Some(path) => ModelSettings::from_yaml_file(path)?,
                 None => ModelSettings::default(),

@@ -1,8 +1,10 @@
-//! Scoring a model on real data with the papers' protocol: load a sequence (DHB `.npy` or a rosbag2 topic),
-//! walk its windows, fit, predict the held-out frames, and report CD and EMD per frame and on average.
+//! Scoring a model on real data. The papers' protocol: load a sequence (DHB `.npy` or a rosbag2 topic), walk its
+//! windows, fit, predict the held-out frames, and report CD and EMD per frame and on average. The replay
+//! protocol ([`replay`]): the engine itself over every K-th sweep, scored at full resolution on the rest.
 
 pub mod npy;
 pub mod protocol;
+pub mod replay;
 
 use std::path::Path;
 
@@ -13,6 +15,7 @@ use crate::cloud::{decode, Cloud, Time};
 use crate::metrics::{score, FrameScore};
 use crate::model::SceneModel;
 pub use protocol::{paper_windows, PaperWindow, Preparation, SkippedWindow};
+pub use replay::{replay, IntervalScore, ReplayOptions, ReplayReport};
 
 /// What kind of data a sequence holds: it decides the preprocessing and the units of the report.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -5,9 +5,11 @@ mod chamfer;
 mod emd;
 mod fast_exp;
 mod neighbors;
+mod replay_score;
 mod score;
 
 pub use chamfer::{chamfer, chamfer_gradient, chamfer_with_trees};
 pub use emd::{approx_match, emd, ApproxMatch, MatchedRow};
 pub use neighbors::{KNearest, Nearest, NearestNeighbors};
+pub use replay_score::{above_ground, ground_height, sweep_score, SweepScore, F_THRESHOLD};
 pub use score::{score, score_points, FrameScore};

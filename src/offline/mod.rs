@@ -10,7 +10,7 @@ mod report;
 mod trigger;
 
 pub use bag_upsample::{upsample_bag, POINT_CLOUD2};
-pub use options::{resolve_config, BagUpsampleOptions, ResolvedConfig, ScheduleChoice, NODE_NAME};
+pub use options::{resolve_config, resolve_engine, BagUpsampleOptions, ResolvedConfig, ScheduleChoice, NODE_NAME};
 pub use output_path::{prepare_output, remove_bag};
 pub use reorder::{Pending, ReorderBuffer};
 pub use report::{median_ms, BagUpsampleReport, Progress};

@@ -79,10 +79,20 @@ pub struct ResolvedConfig {
 
 /// Builds the engine configuration: params file, then flags, then the offline output rules.
 pub fn resolve_config(options: &BagUpsampleOptions) -> anyhow::Result<ResolvedConfig> {
+    resolve_engine(options.config.as_deref(), options.model, options.schedule.as_ref())
+}
+
+/// The offline engine configuration from a params file, a model and a schedule (each optional): what `bag` runs,
+/// and what `eval --protocol replay` runs.
+pub fn resolve_engine(
+    config: Option<&std::path::Path>,
+    model: Option<ModelKind>,
+    schedule: Option<&ScheduleChoice>,
+) -> anyhow::Result<ResolvedConfig> {
     let mut engine = UpsamplerConfig::default();
     let mut trigger_topic = None;
     let mut overridden = Vec::new();
-    if let Some(path) = &options.config {
+    if let Some(path) = config {
         let params = Parameters::from_params_file(path, NODE_NAME)?;
         engine = UpsamplerConfig::from_parameters(&engine, &params)?;
         trigger_topic = params.string("trigger_topic")?.filter(|t| !t.is_empty());
@@ -93,10 +103,10 @@ pub fn resolve_config(options: &BagUpsampleOptions) -> anyhow::Result<ResolvedCo
             overridden.push("fill_edges: false (offline, every interval is filled)".into());
         }
     }
-    if let Some(model) = options.model {
+    if let Some(model) = model {
         engine.model.kind = model;
     }
-    match &options.schedule {
+    match schedule {
         Some(ScheduleChoice::Factor(k)) => {
             anyhow::ensure!((1..=100).contains(k), "--factor must lie in 1..=100, got {k}");
             engine.schedule = Schedule::Factor(*k);
