@@ -8,6 +8,7 @@
 pub mod codec;
 pub mod message;
 pub mod sampling;
+pub mod voxel_key;
 
 pub use codec::{decode, encode, CodecError, DecodeReport};
 pub use message::{Header, PointCloud2, PointField, Time};

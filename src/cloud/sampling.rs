@@ -2,12 +2,11 @@
 //!
 //! Every sampler returns point indices, so the caller keeps all attributes with `Cloud::select`.
 
-use std::collections::HashMap;
-
 use rand::seq::index;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use super::voxel_key::{voxel_key, voxel_map};
 use super::Cloud;
 
 /// `k` distinct indices out of `0..n` chosen uniformly with a seeded generator (all of them, shuffled, if
@@ -26,29 +25,30 @@ pub fn random_subsample(cloud: &Cloud, k: usize, seed: u64) -> Cloud {
 /// points, so the output holds real measured points with their attributes. Indices are in first-seen order.
 pub fn voxel_indices(xyz: &[[f32; 3]], voxel: f32) -> Vec<usize> {
     assert!(voxel > 0.0, "voxel size must be positive");
-    let key =
-        |p: &[f32; 3]| [(p[0] / voxel).floor() as i64, (p[1] / voxel).floor() as i64, (p[2] / voxel).floor() as i64];
-    // voxel → (slot in `order`, sum of coordinates, count)
-    let mut voxels: HashMap<[i64; 3], (usize, [f64; 3], usize)> = HashMap::new();
-    let mut order: Vec<[i64; 3]> = Vec::new();
+    let inv = 1.0 / voxel;
+    // voxel → slot; per slot: sum of coordinates and count, then the point nearest their mean.
+    let mut slots = voxel_map::<u32>(xyz.len() / 4);
+    let mut slot_of = Vec::with_capacity(xyz.len());
+    let mut sums: Vec<([f64; 3], u32)> = Vec::new();
     for p in xyz {
-        let k = key(p);
-        let slot = order.len();
-        let entry = voxels.entry(k).or_insert_with(|| {
-            order.push(k);
-            (slot, [0.0; 3], 0)
-        });
-        for (sum, &c) in entry.1.iter_mut().zip(p) {
+        let next = sums.len() as u32;
+        let slot = *slots.entry(voxel_key(p, inv)).or_insert(next);
+        if slot == next {
+            sums.push(([0.0; 3], 0));
+        }
+        let entry = &mut sums[slot as usize];
+        for (sum, &c) in entry.0.iter_mut().zip(p) {
             *sum += c as f64;
         }
-        entry.2 += 1;
+        entry.1 += 1;
+        slot_of.push(slot);
     }
-    let mut best: Vec<(usize, f64)> = vec![(usize::MAX, f64::INFINITY); order.len()];
-    for (i, p) in xyz.iter().enumerate() {
-        let (slot, sum, count) = voxels[&key(p)];
+    let mut best: Vec<(usize, f64)> = vec![(usize::MAX, f64::INFINITY); sums.len()];
+    for (i, (p, &slot)) in xyz.iter().zip(&slot_of).enumerate() {
+        let (sum, count) = sums[slot as usize];
         let d: f64 = (0..3).map(|a| (p[a] as f64 - sum[a] / count as f64).powi(2)).sum();
-        if d < best[slot].1 {
-            best[slot] = (i, d);
+        if d < best[slot as usize].1 {
+            best[slot as usize] = (i, d);
         }
     }
     best.into_iter().map(|(i, _)| i).collect()

@@ -7,33 +7,7 @@
 //! than the points' own spacing, while a LiDAR sweep's dense near field collapses to a fraction of its points.
 //! Measured by `lidar_upsampler bench` (predict_full_ms and the accuracy columns) — see README.
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
-
-/// A multiplicative hash for integer voxel keys (SipHash's DoS resistance buys nothing here and costs a third of
-/// the grouping).
-#[derive(Default)]
-struct VoxelKeyHasher(u64);
-
-impl Hasher for VoxelKeyHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(b as u64);
-        }
-    }
-
-    fn write_i32(&mut self, v: i32) {
-        self.write_u64(v as u32 as u64);
-    }
-
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(21) ^ v).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    }
-}
+use crate::cloud::voxel_key::{voxel_key, voxel_map};
 
 /// Points grouped by voxel: the representative point of each group, and each point's group.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,14 +19,13 @@ pub struct VoxelGroups {
 /// Groups `xyz` into cubic voxels of edge `voxel` (> 0), in order of first appearance.
 pub fn voxel_groups(xyz: &[[f32; 3]], voxel: f32) -> VoxelGroups {
     let inv = 1.0 / voxel;
-    let mut index: HashMap<[i32; 3], u32, BuildHasherDefault<VoxelKeyHasher>> =
-        HashMap::with_capacity_and_hasher(xyz.len() / 2, Default::default());
+    let mut index = voxel_map::<u32>(xyz.len() / 2);
     let mut representatives = Vec::new();
     let group_of = xyz
         .iter()
         .enumerate()
         .map(|(i, p)| {
-            let key = p.map(|v| (v * inv).floor() as i32);
+            let key = voxel_key(p, inv);
             *index.entry(key).or_insert_with(|| {
                 representatives.push(i);
                 (representatives.len() - 1) as u32

@@ -96,10 +96,19 @@ impl PointToPlaneIcp {
         Self { config, points, normals, tree }
     }
 
+    /// The target's downsampled points (what [`PointToPlaneIcp::register_downsampled`] takes as a source).
+    pub fn points(&self) -> &[[f32; 3]] {
+        &self.points
+    }
+
     /// Registers `source` onto the target, starting from `initial` (source → target).
     pub fn register(&self, source: &[[f32; 3]], initial: Isometry3<f64>) -> Registration {
-        let source: Vec<Point3<f64>> =
-            downsample(source, self.config.voxel).iter().map(|p| Point3::from(to_vec(p))).collect();
+        self.register_downsampled(&downsample(source, self.config.voxel), initial)
+    }
+
+    /// [`PointToPlaneIcp::register`] for a source already downsampled at the configured voxel.
+    pub fn register_downsampled(&self, source: &[[f32; 3]], initial: Isometry3<f64>) -> Registration {
+        let source: Vec<Point3<f64>> = source.iter().map(|p| Point3::from(to_vec(p))).collect();
         let mut pose = initial;
         let mut last = (0.0, 0.0);
         let mut iterations = 0;

@@ -11,7 +11,8 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Point3};
 
-use super::icp::{IcpConfig, PointToPlaneIcp};
+use super::ego_motion::EgoMotion;
+use super::icp::IcpConfig;
 use super::se3::interpolate;
 use crate::cloud::{Cloud, Time};
 use crate::metrics::NearestNeighbors;
@@ -39,12 +40,13 @@ struct Fitted {
 /// The rigid ego-motion baseline.
 pub struct RigidEgoMotion {
     config: RigidConfig,
+    ego: EgoMotion,
     fitted: Option<Fitted>,
 }
 
 impl RigidEgoMotion {
     pub fn new(config: RigidConfig) -> Self {
-        Self { config, fitted: None }
+        Self { ego: EgoMotion::new(config.icp.clone()), config, fitted: None }
     }
 
     /// The fitted sensor poses (sweep frame → first sweep's frame).
@@ -61,14 +63,7 @@ impl SceneModel for RigidEgoMotion {
     fn fit(&mut self, window: &[Cloud]) -> Result<FitReport, ModelError> {
         let start = Instant::now();
         check_window(window)?;
-        let mut poses = [Isometry3::identity(); WINDOW_LEN];
-        let mut step = Isometry3::identity();
-        for k in 1..WINDOW_LEN {
-            let icp = PointToPlaneIcp::new(&window[k - 1].xyz, self.config.icp.clone());
-            // Constant velocity: the previous step is the initial guess for this one.
-            step = icp.register(&window[k].xyz, step).pose;
-            poses[k] = poses[k - 1] * step;
-        }
+        let poses = self.ego.window_poses(window);
         let trees = Default::default();
         self.fitted = Some(Fitted { sweeps: window.to_vec(), times: WindowTimes::of(window), poses, trees });
         Ok(FitReport { wall: start.elapsed(), ..Default::default() })
@@ -103,6 +98,10 @@ impl SceneModel for RigidEgoMotion {
             blend.radius,
         );
         Ok(moved_sweep(&fitted.sweeps[k], xyz, stamp))
+    }
+
+    fn reset(&mut self) {
+        self.ego.reset();
     }
 }
 

@@ -1,0 +1,145 @@
+//! Ego-motion of a window: the pose of every sweep's sensor frame in the first sweep's frame, from pairwise
+//! point-to-plane ICP between consecutive sweeps — each pair registered once.
+//!
+//! A window slides by one sweep, so three of its four consecutive pairs were registered for the previous window:
+//! their steps are kept (keyed by the two stamps) and only the newest pair is registered, from a constant-velocity
+//! guess (the previous step). The newest sweep's prepared ICP target (downsampled points, normals, k-d tree) is kept
+//! for the next pair. Everything is bounded: [`KEPT_STEPS`] steps and one target.
+
+use std::collections::VecDeque;
+
+use nalgebra::Isometry3;
+
+use super::icp::{IcpConfig, PointToPlaneIcp};
+use crate::cloud::{Cloud, Time};
+use crate::model::WINDOW_LEN;
+
+/// Registered steps kept between windows (a window needs three; the rest allow a small reordering).
+pub const KEPT_STEPS: usize = 8;
+
+/// One registered pair: the pose of sweep `to` in the frame of sweep `from`.
+#[derive(Debug, Clone, Copy)]
+struct Step {
+    from: Time,
+    to: Time,
+    pose: Isometry3<f64>,
+}
+
+/// The registration state carried from window to window.
+pub struct EgoMotion {
+    config: IcpConfig,
+    steps: VecDeque<Step>,
+    target: Option<(Time, PointToPlaneIcp)>,
+    /// Pairs registered since construction (a measure of the cache's work).
+    registrations: u64,
+}
+
+impl EgoMotion {
+    pub fn new(config: IcpConfig) -> Self {
+        Self { config, steps: VecDeque::new(), target: None, registrations: 0 }
+    }
+
+    /// Pairs registered so far (the others came from the cache).
+    pub fn registrations(&self) -> u64 {
+        self.registrations
+    }
+
+    /// Forgets every kept step and target (the stream broke).
+    pub fn reset(&mut self) {
+        self.steps.clear();
+        self.target = None;
+    }
+
+    fn kept(&self, from: Time, to: Time) -> Option<Isometry3<f64>> {
+        self.steps.iter().find(|s| s.from == from && s.to == to).map(|s| s.pose)
+    }
+
+    /// The pose of each sweep's sensor frame in the first sweep's frame.
+    pub fn window_poses(&mut self, window: &[Cloud]) -> [Isometry3<f64>; WINDOW_LEN] {
+        let mut poses = [Isometry3::identity(); WINDOW_LEN];
+        let mut guess = self.steps.back().map(|s| s.pose).unwrap_or_else(Isometry3::identity);
+        for k in 1..WINDOW_LEN.min(window.len()) {
+            let (from, to) = (&window[k - 1], &window[k]);
+            let step = match self.kept(from.stamp, to.stamp) {
+                Some(step) => step,
+                None => {
+                    let step = self.register(from, to, guess);
+                    self.steps.push_back(Step { from: from.stamp, to: to.stamp, pose: step });
+                    while self.steps.len() > KEPT_STEPS {
+                        self.steps.pop_front();
+                    }
+                    step
+                }
+            };
+            // Constant velocity: this step is the next one's initial guess.
+            guess = step;
+            poses[k] = poses[k - 1] * step;
+        }
+        poses
+    }
+
+    /// Registers `to` onto `from`, reusing `from`'s prepared target when it is the one kept, and keeps `to`'s.
+    fn register(&mut self, from: &Cloud, to: &Cloud, guess: Isometry3<f64>) -> Isometry3<f64> {
+        self.registrations += 1;
+        let target = match self.target.take() {
+            Some((stamp, target)) if stamp == from.stamp => target,
+            _ => PointToPlaneIcp::new(&from.xyz, self.config.clone()),
+        };
+        // The newest sweep is prepared once: its downsampled points are this pair's source, and it is the
+        // next pair's target.
+        let newest = PointToPlaneIcp::new(&to.xyz, self.config.clone());
+        let pose = target.register_downsampled(newest.points(), guess).pose;
+        self.target = Some((to.stamp, newest));
+        pose
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, Translation3};
+
+    /// A box room seen from a sensor moving 0.3 m per sweep along x.
+    fn sweep(i: i64) -> Cloud {
+        let mut pts = Vec::new();
+        for a in 0..80 {
+            for b in 0..40 {
+                let (u, v) = (a as f32 * 0.25 - 10.0, b as f32 * 0.25);
+                pts.push([u, v - 5.0, -1.5]);
+                pts.push([u, 8.0, v * 0.3 - 1.5]);
+                pts.push([12.0, u * 0.5, v * 0.3 - 1.5]);
+                pts.push([u, -6.0 + v * 0.05, v * 0.3 - 1.5]);
+            }
+        }
+        let shift = 0.3 * i as f32;
+        let xyz = pts.into_iter().map(|p| [p[0] - shift, p[1], p[2]]).collect();
+        Cloud::from_xyz("l", Time::from_nanos(i * 100_000_000), xyz)
+    }
+
+    #[test]
+    fn a_sliding_window_registers_only_its_newest_pair() {
+        let sweeps: Vec<Cloud> = (0..6).map(sweep).collect();
+        let mut ego = EgoMotion::new(IcpConfig { voxel: 0.2, ..Default::default() });
+        let first = ego.window_poses(&sweeps[0..4]);
+        assert_eq!(ego.registrations(), 3);
+        let second = ego.window_poses(&sweeps[1..5]);
+        assert_eq!(ego.registrations(), 4, "one new pair per window");
+        ego.window_poses(&sweeps[2..6]);
+        assert_eq!(ego.registrations(), 5);
+        for poses in [first, second] {
+            for (k, pose) in poses.iter().enumerate() {
+                let truth = Translation3::new(0.3 * k as f64, 0.0, 0.0);
+                let error = (pose.translation.vector - truth.vector).norm();
+                assert!(error < 0.02, "sweep {k}: {:?}", pose.translation);
+            }
+        }
+        // Back to an older window: every step is still kept.
+        ego.window_poses(&sweeps[1..5]);
+        assert_eq!(ego.registrations(), 5);
+        ego.reset();
+        let again = ego.window_poses(&sweeps[1..5]);
+        assert_eq!(ego.registrations(), 8);
+        let p = again[3] * Point3::origin();
+        assert!((p.x - 0.9).abs() < 0.02, "{p:?}");
+    }
+}
