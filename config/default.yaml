@@ -37,23 +37,32 @@
       rigid:
         icp:
           # Voxel edge (m) both sweeps are downsampled to before registration.
-          voxel: 0.4
+          # (Each sweep is prepared and registered once: a window reuses its three older pairs.) 1 m voxels:
+          # the replay protocol scores the same as 0.4 m (PandaSet ×2 CD 0.0780, KITTI-360 0.0653) at a third of
+          # the time.
+          voxel: 1.0
           # Neighbours used to estimate a target point's normal (point-to-plane ICP).
           normal_neighbors: 10
           # Final correspondence distance (m); the first coarse_iterations use three times this.
-          max_correspondence: 0.8
+          max_correspondence: 1.0
           # Iterations at the coarse (3×) correspondence distance first.
-          coarse_iterations: 8
+          coarse_iterations: 4
           # Iteration limit per sweep pair.
-          max_iterations: 40
+          max_iterations: 12
           # Stop when the update's rotation (rad) and translation (m) are both below this.
-          tolerance: 1.0e-6
+          tolerance: 1.0e-4
         blend:
           # Blend the nearer sweep towards the other sweep of the interval (both moved to t): closer to the
           # real sweep at t than either neighbour (src/model/blend.rs). false: the nearer sweep alone.
           enabled: true
           # Largest distance (m) to the other sweep's point that is still the same surface.
           radius: 2.0
+        render:
+          # Scan-pattern rendering (src/model/render.rs): the nearer sweep's own rays from the pose at t, each
+          # given the range where it meets the moved sweep. Off: on the replay protocol it loses on PandaSet
+          # (×2 CD 0.0864 / F 0.894 against 0.0780 / 0.901) and is even on KITTI-360 (0.0659 / 0.813 against
+          # 0.0653 / 0.808).
+          enabled: false
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # points_in history depth (best effort, keep last).

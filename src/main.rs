@@ -53,6 +53,9 @@ enum Command {
         /// Replay: score only the first N withheld sweeps.
         #[arg(long)]
         intervals: Option<usize>,
+        /// Replay: write every scored synthetic sweep to this folder as `synthetic_<index>.npy` ([N, 3] float32).
+        #[arg(long)]
+        save_sweeps: Option<PathBuf>,
         /// Leave out the first K windows.
         #[arg(long, default_value_t = 0)]
         skip_windows: usize,
@@ -108,14 +111,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => lidar_upsampler::demo::cli::run_demo_command(&args)?,
         Command::Node(args) => lidar_upsampler::ros::cli::run_node_command(&args)?,
         Command::Play(args) => lidar_upsampler::ros::cli::run_play_command(&args)?,
-        Command::Eval { bag: Some(bag), topic, model, config, protocol, factor, intervals, json, .. }
-            if protocol == "replay" =>
-        {
+        Command::Eval {
+            bag: Some(bag), topic, model, config, protocol, factor, intervals, save_sweeps, json, ..
+        } if protocol == "replay" => {
             let sequence = eval::load_bag(&bag, topic.as_deref().expect("clap requires --topic"))?;
             let engine = lidar_upsampler::offline::resolve_engine(config.as_deref(), model, None)?.engine;
             let options = eval::ReplayOptions { factor, intervals };
             let bar = progress_bar(0, &format!("replay {}", engine.model.kind.name()));
-            let report = eval::replay(&sequence, engine, &options, |done, total| {
+            if let Some(dir) = &save_sweeps {
+                std::fs::create_dir_all(dir)?;
+            }
+            let report = eval::replay(&sequence, engine, &options, save_sweeps.as_deref(), |done, total| {
                 bar.set_length(total as u64);
                 bar.set_position(done as u64);
             })?;

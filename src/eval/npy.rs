@@ -1,4 +1,5 @@
-//! Reading NumPy `.npy` arrays of float32 (format versions 1–3, C order, little-endian), as the DHB data ships.
+//! Reading NumPy `.npy` arrays of float32 (format versions 1–3, C order, little-endian), as the DHB data ships,
+//! and writing point sets as `[N, 3]` float32 `.npy` (version 1.0) for inspection in NumPy.
 
 use std::path::Path;
 
@@ -27,6 +28,24 @@ fn header_value<'a>(header: &'a str, key: &str) -> Option<&'a str> {
     let rest = header[start..].trim_start().strip_prefix(':')?.trim_start();
     let end = if rest.starts_with('(') { rest.find(')')? + 1 } else { rest.find([',', '}'])? };
     Some(rest[..end].trim())
+}
+
+/// Writes `points` as a `[N, 3]` little-endian float32 `.npy` file (format 1.0).
+pub fn write_points(path: &Path, points: &[[f32; 3]]) -> std::io::Result<()> {
+    let dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, 3), }}", points.len());
+    // Magic (6) + version (2) + header length (2) + header, padded with spaces to a multiple of 64, then '\n'.
+    let unpadded = 10 + dict.len() + 1;
+    let header = format!("{dict}{}\n", " ".repeat(unpadded.next_multiple_of(64) - unpadded));
+    let mut bytes = Vec::with_capacity(10 + header.len() + points.len() * 12);
+    bytes.extend_from_slice(b"\x93NUMPY\x01\x00");
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    for p in points {
+        for v in p {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    std::fs::write(path, bytes)
 }
 
 /// Reads a float32 `.npy` file.
@@ -129,5 +148,18 @@ mod tests {
         let frames = read_point_sequence(&path).unwrap();
         assert_eq!((frames.len(), frames[0].len()), (150, 1024));
         assert!(frames.iter().flatten().all(|p| p.iter().all(|c| c.is_finite() && c.abs() < 10.0)));
+    }
+
+    #[test]
+    fn written_points_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.npy");
+        let points = [[1.0, -2.5, 3.25], [0.0, 1e-3, 7.0]];
+        write_points(&path, &points).unwrap();
+        let array = read_f32(&path).unwrap();
+        assert_eq!(array.shape, vec![2, 3]);
+        assert_eq!(array.values, vec![1.0, -2.5, 3.25, 0.0, 1e-3, 7.0]);
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!((10 + u16::from_le_bytes([bytes[8], bytes[9]]) as usize) % 64, 0, "header aligned to 64");
     }
 }

@@ -28,6 +28,10 @@ pub struct ReplayOptions {
     pub intervals: Option<usize>,
 }
 
+/// Where the scored synthetic sweeps go, if anywhere: `synthetic_<truth index>.npy` ([N, 3] float32) in this
+/// folder, for an independent check or a look in NumPy.
+pub type SaveSweeps<'a> = Option<&'a std::path::Path>;
+
 /// The scores of one withheld sweep.
 #[derive(Debug, Clone, Serialize)]
 pub struct IntervalScore {
@@ -86,6 +90,7 @@ pub fn replay(
     sequence: &Sequence,
     mut engine: UpsamplerConfig,
     options: &ReplayOptions,
+    save: SaveSweeps,
     mut progress: impl FnMut(usize, usize),
 ) -> anyhow::Result<ReplayReport> {
     let k = options.factor;
@@ -144,6 +149,11 @@ pub fn replay(
             if offset.abs() > tolerance {
                 unmatched += 1;
                 continue;
+            }
+            if let Some(dir) = save {
+                let path = dir.join(format!("synthetic_{truth_index}.npy"));
+                super::npy::write_points(&path, &pred.xyz)
+                    .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
             }
             let ground = ground_height(&truth.xyz);
             let s = sweep_score(&pred.xyz, &truth.xyz, ground);
@@ -290,7 +300,7 @@ mod tests {
     fn copy_nearest_scores_its_earlier_neighbour() {
         let mut engine = UpsamplerConfig::default();
         engine.model = ModelConfig { kind: ModelKind::Nearest, ..Default::default() };
-        let report = replay(&wall(), engine, &ReplayOptions { factor: 2, intervals: None }, |_, _| {}).unwrap();
+        let report = replay(&wall(), engine, &ReplayOptions { factor: 2, intervals: None }, None, |_, _| {}).unwrap();
         // Withheld 1, 3, 5 (7 is after the last input).
         assert_eq!(report.intervals, 3);
         assert_eq!(report.unmatched, 1);

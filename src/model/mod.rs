@@ -12,6 +12,7 @@ pub mod losses;
 pub mod neuralpci;
 pub mod neurogauss;
 pub mod output;
+pub mod render;
 pub mod settings;
 pub mod shared_flow;
 #[cfg(test)]

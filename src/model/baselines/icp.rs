@@ -31,12 +31,12 @@ pub struct IcpConfig {
 impl Default for IcpConfig {
     fn default() -> Self {
         Self {
-            voxel: 0.4,
+            voxel: 1.0,
             normal_neighbors: 10,
-            max_correspondence: 0.8,
-            coarse_iterations: 8,
-            max_iterations: 40,
-            tolerance: 1e-6,
+            max_correspondence: 1.0,
+            coarse_iterations: 4,
+            max_iterations: 12,
+            tolerance: 1e-4,
         }
     }
 }

@@ -17,7 +17,8 @@ use super::se3::interpolate;
 use crate::cloud::{Cloud, Time};
 use crate::metrics::NearestNeighbors;
 use crate::model::blend::{blend_towards, BlendConfig};
-use crate::model::output::moved_sweep;
+use crate::model::output::{moved_subset, moved_sweep};
+use crate::model::render::{render, RenderConfig};
 use crate::model::{check_window, FitReport, ModelError, SceneModel, WindowTimes, WINDOW_LEN};
 
 /// Settings of the rigid baseline.
@@ -26,6 +27,7 @@ use crate::model::{check_window, FitReport, ModelError, SceneModel, WindowTimes,
 pub struct RigidConfig {
     pub icp: IcpConfig,
     pub blend: BlendConfig,
+    pub render: RenderConfig,
 }
 
 struct Fitted {
@@ -82,22 +84,34 @@ impl SceneModel for RigidEgoMotion {
         let (k, other, weight) = if s <= 0.5 { (a, a + 1, s) } else { (a + 1, a, 1.0 - s) };
         let motion = pose_at_t.inverse() * fitted.poses[k];
         let moved: Vec<[f32; 3]> = fitted.sweeps[k].xyz.iter().map(|p| transform(&motion, p)).collect();
-        if !blend.enabled || weight <= 0.0 {
-            return Ok(moved_sweep(&fitted.sweeps[k], moved, stamp));
-        }
-        let other_motion = pose_at_t.inverse() * fitted.poses[other];
-        let other_inverse = other_motion.inverse();
-        let tree = fitted.trees[other].get_or_insert_with(|| NearestNeighbors::new(&fitted.sweeps[other].xyz));
-        let xyz = blend_towards(
-            &moved,
-            tree,
-            &fitted.sweeps[other].xyz,
-            |p| transform(&other_inverse, p),
-            |p| transform(&other_motion, p),
-            weight as f32,
-            blend.radius,
-        );
-        Ok(moved_sweep(&fitted.sweeps[k], xyz, stamp))
+        // Rendering first: the sensor's own rays (the nearer sweep's directions in its frame) from the pose at
+        // t, each given the range where it meets the moved sweep; then the blend, on the rendered points.
+        let (kept, moved) = if self.config.render.enabled {
+            let (kept, xyz) = render(&fitted.sweeps[k].xyz, &moved, &self.config.render);
+            (Some(kept), xyz)
+        } else {
+            (None, moved)
+        };
+        let xyz = if !blend.enabled || weight <= 0.0 {
+            moved
+        } else {
+            let other_motion = pose_at_t.inverse() * fitted.poses[other];
+            let other_inverse = other_motion.inverse();
+            let tree = fitted.trees[other].get_or_insert_with(|| NearestNeighbors::new(&fitted.sweeps[other].xyz));
+            blend_towards(
+                &moved,
+                tree,
+                &fitted.sweeps[other].xyz,
+                |p| transform(&other_inverse, p),
+                |p| transform(&other_motion, p),
+                weight as f32,
+                blend.radius,
+            )
+        };
+        Ok(match kept {
+            Some(kept) => moved_subset(&fitted.sweeps[k], &kept, xyz, stamp),
+            None => moved_sweep(&fitted.sweeps[k], xyz, stamp),
+        })
     }
 
     fn reset(&mut self) {

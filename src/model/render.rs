@@ -1,0 +1,295 @@
+//! Scan-pattern rendering: the synthetic sweep at t is what the sensor's own rays see from its pose at t.
+//!
+//! A spinning LiDAR fires a fixed set of rays (fixed elevations per beam, azimuths per firing) from its own
+//! origin. Moving a real sweep rigidly to the pose at t places static surfaces right but carries its old rings
+//! with it: a ground ring seen from 1 m further back lies 1 m off the ring the sensor draws at t. Rendering keeps
+//! the rays instead — each point's direction in its own sensor frame, with its fields and per-point time — and
+//! gives each ray the range at which it meets the scene at t (the moved, blended sweep, expressed in the sensor
+//! frame at t). A ray that meets nothing close enough is dropped.
+//!
+//! How a ray meets the scene: the scene's points are binned by azimuth into columns of [`RenderConfig::column_deg`]
+//! and sorted by elevation within each. For a ray, the nearest scene point above it and the nearest below it in
+//! elevation are taken from its column and the two beside it (angular distance, azimuth scaled by cos
+//! elevation). When one of them lies on the ray (within [`EXACT_ANGLE`]) its range is the ray's, so a sweep
+//! rendered from its own rays at its own pose gives itself back. Otherwise the ray's range is where it crosses the
+//! segment between the two points in its vertical plane (exact for flat ground and for a wall between two rings);
+//! when the two ranges differ by more than the occlusion step (`edge_ratio` of the range, at least `edge_min`)
+//! they are two surfaces, and the one nearer in angle wins; with only one of them, its range along the ray.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Angular distance (rad) under which a scene point lies on the ray: its range is taken as it is.
+pub const EXACT_ANGLE: f32 = 2e-5;
+
+/// Settings of the renderer.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RenderConfig {
+    /// Render at all (false: the moved points as they are).
+    pub enabled: bool,
+    /// Azimuth width (degrees) of the scene's columns.
+    pub column_deg: f32,
+    /// A ray farther than this (degrees) from every scene point meets nothing and is dropped.
+    pub max_angle_deg: f32,
+    /// Two scene points whose ranges differ by more than this share of the range are different surfaces.
+    pub edge_ratio: f32,
+    /// ... or by more than this (m), whichever is larger.
+    pub edge_min: f32,
+    /// Interpolate between the points above and below (false: the nearest point in angle, along the ray).
+    pub interpolate: bool,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            column_deg: 0.12,
+            max_angle_deg: 2.0,
+            edge_ratio: 0.01,
+            edge_min: 0.3,
+            interpolate: true,
+        }
+    }
+}
+
+impl RenderConfig {
+    /// Checks the settings (`what` names them in the message).
+    pub fn validate(&self, what: &str) -> Result<(), String> {
+        let positive = |name: &str, v: f32, max: f32| {
+            if v.is_finite() && v > 0.0 && v <= max {
+                Ok(())
+            } else {
+                Err(format!("{what}.{name} = {v} must lie in (0, {max}]"))
+            }
+        };
+        positive("column_deg", self.column_deg, 10.0)?;
+        positive("max_angle_deg", self.max_angle_deg, 45.0)?;
+        positive("edge_ratio", self.edge_ratio, 10.0)?;
+        positive("edge_min", self.edge_min, 100.0)
+    }
+}
+
+/// A scene point seen from the sensor: its direction (azimuth, elevation, rad), range and horizontal range.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    azimuth: f32,
+    elevation: f32,
+    range: f32,
+    horizontal: f32,
+    z: f32,
+}
+
+fn seen(p: &[f32; 3]) -> Seen {
+    let horizontal = (p[0] * p[0] + p[1] * p[1]).sqrt();
+    Seen {
+        azimuth: p[1].atan2(p[0]),
+        elevation: p[2].atan2(horizontal),
+        range: (horizontal * horizontal + p[2] * p[2]).sqrt(),
+        horizontal,
+        z: p[2],
+    }
+}
+
+/// The scene at t as the sensor at t sees it: points binned by azimuth column, sorted by elevation in each.
+pub struct SceneView {
+    columns: usize,
+    column_width: f32,
+    /// Column c holds `points[starts[c]..starts[c + 1]]`.
+    starts: Vec<u32>,
+    points: Vec<Seen>,
+}
+
+impl SceneView {
+    /// Bins `scene` (points in the sensor frame at t; points at the origin are left out).
+    pub fn new(scene: &[[f32; 3]], column_deg: f32) -> Self {
+        let column_width = column_deg.to_radians();
+        let columns = ((std::f32::consts::TAU / column_width).ceil() as usize).max(1);
+        let column_of = |s: &Seen| column_index(s.azimuth, column_width, columns);
+        let mut seen_points: Vec<(u32, Seen)> = scene
+            .par_iter()
+            .filter(|p| p[0] != 0.0 || p[1] != 0.0 || p[2] != 0.0)
+            .map(|p| {
+                let s = seen(p);
+                (column_of(&s) as u32, s)
+            })
+            .collect();
+        seen_points.par_sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.elevation.total_cmp(&b.1.elevation)));
+        let mut starts = vec![0u32; columns + 1];
+        for (c, _) in &seen_points {
+            starts[*c as usize + 1] += 1;
+        }
+        for c in 0..columns {
+            starts[c + 1] += starts[c];
+        }
+        let points = seen_points.into_iter().map(|(_, s)| s).collect();
+        Self { columns, column_width, starts, points }
+    }
+
+    fn column(&self, c: usize) -> &[Seen] {
+        &self.points[self.starts[c] as usize..self.starts[c + 1] as usize]
+    }
+
+    /// The range at which the ray of direction `ray` (any length) meets the scene, if it does.
+    pub fn range_along(&self, ray: &[f32; 3], config: &RenderConfig) -> Option<f32> {
+        let u = seen(ray);
+        if u.range == 0.0 {
+            return None;
+        }
+        let cos_el = u.elevation.cos();
+        let angle = |s: &Seen| {
+            let mut da = (s.azimuth - u.azimuth).abs();
+            if da > std::f32::consts::PI {
+                da = std::f32::consts::TAU - da;
+            }
+            ((da * cos_el).powi(2) + (s.elevation - u.elevation).powi(2)).sqrt()
+        };
+        let centre = column_index(u.azimuth, self.column_width, self.columns);
+        let (mut above, mut below): (Option<(f32, Seen)>, Option<(f32, Seen)>) = (None, None);
+        let consider = |slot: &mut Option<(f32, Seen)>, s: Seen| {
+            let a = angle(&s);
+            if slot.is_none_or(|(best, _)| a < best) {
+                *slot = Some((a, s));
+            }
+        };
+        for offset in [self.columns - 1, 0, 1] {
+            let column = self.column((centre + offset) % self.columns);
+            let split = column.partition_point(|s| s.elevation < u.elevation);
+            if let Some(&s) = column.get(split) {
+                consider(&mut above, s);
+            }
+            if split > 0 {
+                consider(&mut below, column[split - 1]);
+            }
+        }
+        let max_angle = config.max_angle_deg.to_radians();
+        let above = above.filter(|(a, _)| *a <= max_angle);
+        let below = below.filter(|(a, _)| *a <= max_angle);
+        let along = |s: &Seen, a: f32| s.range * a.cos();
+        match (above, below) {
+            (None, None) => None,
+            (Some((a, s)), None) | (None, Some((a, s))) => Some(along(&s, a)),
+            (Some((aa, sa)), Some((ab, sb))) => {
+                let (nearer, a_near) = if aa <= ab { (sa, aa) } else { (sb, ab) };
+                if a_near <= EXACT_ANGLE || !config.interpolate {
+                    return Some(nearer.range);
+                }
+                let step = (sa.range - sb.range).abs();
+                if step > (config.edge_ratio * nearer.range).max(config.edge_min) {
+                    return Some(along(&nearer, a_near));
+                }
+                Some(crossing(&u, &sa, &sb).unwrap_or_else(|| along(&nearer, a_near)))
+            }
+        }
+    }
+
+    /// [`SceneView::range_along`] for every ray, in parallel.
+    pub fn ranges_along(&self, rays: &[[f32; 3]], config: &RenderConfig) -> Vec<Option<f32>> {
+        rays.par_iter().with_min_len(1024).map(|r| self.range_along(r, config)).collect()
+    }
+}
+
+fn column_index(azimuth: f32, width: f32, columns: usize) -> usize {
+    (((azimuth + std::f32::consts::PI) / width) as usize).min(columns - 1)
+}
+
+/// Where the ray of elevation `u.elevation` crosses the segment from `a` to `b` in the vertical (horizontal
+/// range, z) plane: its range, if the crossing lies on the segment (a little beyond its ends allowed).
+fn crossing(u: &Seen, a: &Seen, b: &Seen) -> Option<f32> {
+    let slope = u.elevation.tan();
+    let (dh, dz) = (a.horizontal - b.horizontal, a.z - b.z);
+    let denominator = dz - dh * slope;
+    if denominator.abs() < 1e-9 {
+        return None;
+    }
+    let w = (b.horizontal * slope - b.z) / denominator;
+    if !(-0.25..=1.25).contains(&w) {
+        return None;
+    }
+    let (h, z) = (b.horizontal + w * dh, b.z + w * dz);
+    let r = (h * h + z * z).sqrt();
+    r.is_finite().then_some(r)
+}
+
+/// Renders the rays `rays` (directions in the sensor frame; a real sweep's own points will do) into the scene
+/// `scene` (points in the same sensor frame): for each ray that meets the scene, its index and the point where it
+/// does.
+pub fn render(rays: &[[f32; 3]], scene: &[[f32; 3]], config: &RenderConfig) -> (Vec<usize>, Vec<[f32; 3]>) {
+    let view = SceneView::new(scene, config.column_deg);
+    let ranges = view.ranges_along(rays, config);
+    let mut kept = Vec::with_capacity(rays.len());
+    let mut xyz = Vec::with_capacity(rays.len());
+    for (i, (ray, range)) in rays.iter().zip(ranges).enumerate() {
+        let Some(range) = range else { continue };
+        let norm = (ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2]).sqrt();
+        let s = range / norm;
+        kept.push(i);
+        xyz.push([ray[0] * s, ray[1] * s, ray[2] * s]);
+    }
+    (kept, xyz)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rings of a 16-beam sensor at height 1.8 m over flat ground, 0.3° azimuth steps.
+    fn ground_rings(origin_x: f32) -> Vec<[f32; 3]> {
+        let mut out = Vec::new();
+        for beam in 0..16 {
+            let el = (-2.0 - beam as f32 * 1.0).to_radians();
+            for k in 0..1200 {
+                let az = (k as f32 * 0.3).to_radians();
+                let r = 1.8 / -el.sin();
+                let h = r * el.cos();
+                out.push([h * az.cos() - origin_x, h * az.sin(), -1.8]);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_sweep_rendered_from_its_own_rays_gives_itself_back() {
+        let sweep = ground_rings(0.0);
+        let (kept, xyz) = render(&sweep, &sweep, &RenderConfig::default());
+        assert_eq!(kept.len(), sweep.len());
+        for (p, q) in sweep.iter().zip(&xyz) {
+            let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+            assert!(d < 1e-3 * (1.0 + p[0].abs()), "{p:?} → {q:?}");
+        }
+    }
+
+    #[test]
+    fn rays_of_a_moved_sensor_land_on_the_ground_plane() {
+        // The scene: rings seen from x = 0, expressed in the frame of a sensor 0.7 m further along x (so the
+        // scene points sit 0.7 m back). The rays: the sensor's own rays. Every rendered point must lie on the
+        // ground (z = −1.8), on its own ray.
+        let scene = ground_rings(0.7);
+        let rays = ground_rings(0.0);
+        let (kept, xyz) = render(&rays, &scene, &RenderConfig::default());
+        assert!(kept.len() > rays.len() * 99 / 100, "{} of {} rays kept", kept.len(), rays.len());
+        let mut worst = 0.0f32;
+        for (&i, q) in kept.iter().zip(&xyz) {
+            worst = worst.max((q[2] + 1.8).abs());
+            let r = rays[i];
+            let cross = [r[1] * q[2] - r[2] * q[1], r[2] * q[0] - r[0] * q[2], r[0] * q[1] - r[1] * q[0]];
+            let off = (cross[0].powi(2) + cross[1].powi(2) + cross[2].powi(2)).sqrt()
+                / (r[0].powi(2) + r[1].powi(2) + r[2].powi(2)).sqrt();
+            assert!(off < 1e-3 * (1.0 + q[0].abs()), "off the ray by {off}");
+        }
+        assert!(worst < 0.02, "worst height error {worst} m");
+    }
+
+    #[test]
+    fn across_an_occlusion_edge_the_nearer_surface_in_angle_wins() {
+        // A wall at 5 m in front of a wall at 20 m, seen at one elevation from above and below: the two
+        // bracketing points are 15 m apart in range, so no crossing is interpolated between them.
+        let near = seen(&[5.0, 0.0, 0.05]);
+        let far = seen(&[20.0, 0.0, -0.3]);
+        let view =
+            SceneView { columns: 1, column_width: std::f32::consts::TAU, starts: vec![0, 2], points: vec![far, near] };
+        let r = view.range_along(&[1.0, 0.0, 0.009], &RenderConfig::default()).unwrap();
+        assert!((r - 5.0).abs() < 0.01, "{r}");
+        assert!(view.range_along(&[0.0, 1.0, 0.0], &RenderConfig::default()).is_none(), "nothing within 2°");
+    }
+}

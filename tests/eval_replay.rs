@@ -1,0 +1,104 @@
+//! `eval --protocol replay` checked against an independent computation: the CLI runs the engine over every
+//! other PandaSet sweep and writes its report and the synthetic sweeps it scored; Python (rosbags reads the bag,
+//! scipy's k-d tree finds the neighbours) recomputes every interval's CD, above-ground CD and F-score for the
+//! synthetic sweep and both real neighbours from the definitions, and they must agree.
+
+mod common;
+
+use std::process::Command;
+
+const SCRIPT: &str = r#"
+import json, sys
+import numpy as np
+from scipy.spatial import cKDTree
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+bag, topic, report_path, sweeps = sys.argv[1:5]
+report = json.load(open(report_path))
+ts = get_typestore(Stores.ROS2_HUMBLE)
+clouds = []
+with Reader(bag) as reader:
+    conns = [c for c in reader.connections if c.topic == topic]
+    for conn, _, raw in reader.messages(connections=conns):
+        m = ts.deserialize_cdr(raw, conn.msgtype)
+        off = {f.name: f.offset for f in m.fields}
+        data = np.frombuffer(bytes(m.data), dtype=np.uint8).reshape(-1, m.point_step)
+        xyz = np.stack([data[:, off[a]:off[a] + 4].copy().view('<f4')[:, 0] for a in 'xyz'], axis=1)
+        clouds.append(xyz.astype(np.float64))
+
+def scores(pred, truth):
+    tp, tt = cKDTree(pred), cKDTree(truth)
+    d_pt, _ = tt.query(pred)
+    d_tp, _ = tp.query(truth)
+    cd = np.mean(d_pt ** 2) + np.mean(d_tp ** 2)
+    p, r = np.mean(d_pt <= 0.1), np.mean(d_tp <= 0.1)
+    f = 2 * p * r / (p + r) if p + r > 0 else 0.0
+    return cd, f
+
+def above(points, g):
+    return points[points[:, 2] > g + 0.3]
+
+k = report['factor']
+out = []
+for s in report['per_interval']:
+    i = s['truth_index']
+    truth = clouds[i]
+    near = truth[np.hypot(truth[:, 0], truth[:, 1]) <= 20.0][:, 2]
+    zs = np.sort(near)
+    g = zs[max(int(np.ceil(0.05 * len(zs))), 1) - 1]
+    prev, nxt = i - i % k, i - i % k + k
+    synthetic = np.load(f'{sweeps}/synthetic_{i}.npy').astype(np.float64)
+    row = {'truth_index': i}
+    for name, pred in [('', synthetic), ('_prev', clouds[prev]), ('_next', clouds[nxt])]:
+        cd, f = scores(pred, truth)
+        cd_obj, _ = scores(above(pred, g), above(truth, g))
+        row['cd' + name], row['f10' + name], row['cd_obj' + name] = cd, f, cd_obj
+    out.append(row)
+print(json.dumps(out))
+"#;
+
+#[test]
+fn replay_scores_agree_with_scipy() {
+    let dir = tempfile::tempdir().unwrap();
+    let (report_path, sweeps) = (dir.path().join("replay.json"), dir.path().join("sweeps"));
+    let bag = common::data("pandaset-002");
+    let output = Command::new(env!("CARGO_BIN_EXE_lidar_upsampler"))
+        .args(["eval", "--bag", bag.to_str().unwrap(), "--topic", "/pandar64/points", "--protocol", "replay"])
+        .args(["--factor", "2", "--model", "rigid", "--intervals", "4", "--json", report_path.to_str().unwrap()])
+        .args(["--save-sweeps", sweeps.to_str().unwrap()])
+        .output()
+        .expect("the binary runs");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_path).unwrap()).unwrap();
+    assert_eq!(report["protocol"], "replay");
+    assert_eq!(report["intervals"], 4);
+    let ours = report["per_interval"].as_array().unwrap();
+    assert_eq!(
+        ours.iter().map(|s| s["truth_index"].as_u64().unwrap()).collect::<Vec<_>>(),
+        vec![1, 3, 5, 7],
+        "the withheld sweeps, in order"
+    );
+    let theirs = common::run_python(
+        SCRIPT,
+        &[bag.to_str().unwrap(), "/pandar64/points", report_path.to_str().unwrap(), sweeps.to_str().unwrap()],
+    );
+    let theirs = theirs.as_array().unwrap();
+    assert_eq!(theirs.len(), ours.len());
+    for (a, b) in ours.iter().zip(theirs) {
+        for key in ["cd", "cd_obj", "f10", "cd_prev", "cd_obj_prev", "f10_prev", "cd_next", "cd_obj_next", "f10_next"] {
+            let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-4 * y.abs().max(1e-3),
+                "interval {}: {key} ours {x}, scipy {y}",
+                a["truth_index"]
+            );
+        }
+        let wins = a["cd"].as_f64() < a["cd_prev"].as_f64() && a["cd"].as_f64() < a["cd_next"].as_f64();
+        assert_eq!(a["wins"].as_bool(), Some(wins));
+    }
+    // The means are the means of the intervals.
+    let mean = |key: &str| ours.iter().map(|s| s[key].as_f64().unwrap()).sum::<f64>() / ours.len() as f64;
+    assert!((report["cd_mean"].as_f64().unwrap() - mean("cd")).abs() < 1e-12);
+    assert!((report["f10_mean"].as_f64().unwrap() - mean("f10")).abs() < 1e-12);
+}
