@@ -1,5 +1,7 @@
 //! Turning moved points into a publishable sweep: the source sweep's layout and attributes, the target stamp,
-//! and per-point times that stay consistent with it.
+//! per-point times that stay consistent with it, and fields that follow from geometry recomputed: a `range`
+//! field (Ouster's, in mm; or in m) is the moved point's distance from the sensor, in the unit the real sweep
+//! uses (inferred from its own points: the median ratio of `range` to ‖xyz‖, 1 or 1000).
 
 use crate::cloud::{Cloud, Time};
 
@@ -11,13 +13,48 @@ use crate::cloud::{Cloud, Time};
 pub fn moved_sweep(source: &Cloud, xyz: Vec<[f32; 3]>, stamp: Time) -> Cloud {
     assert_eq!(xyz.len(), source.len(), "one moved point per source point");
     let relative = source.relative_times();
+    let range_unit = range_unit(source);
     let mut out = source.clone();
     out.xyz = xyz;
     out.stamp = stamp;
     if let Some(times) = relative {
         out.set_relative_times(&times);
     }
+    if let Some(per_metre) = range_unit {
+        let norms: Vec<f64> = out.xyz.iter().map(|p| norm(p) * per_metre).collect();
+        if let Some(range) = out.attribute_mut(RANGE_FIELD) {
+            for (i, r) in norms.into_iter().enumerate() {
+                range.values.set_f64(i, r);
+            }
+        }
+    }
     out
+}
+
+/// The name of the per-point range field drivers publish (Ouster: uint32 millimetres).
+pub const RANGE_FIELD: &str = "range";
+
+fn norm(p: &[f32; 3]) -> f64 {
+    (p.iter().map(|&v| (v as f64).powi(2)).sum::<f64>()).sqrt()
+}
+
+/// Units of the source's single-valued `range` field per metre (1 or 1000), from the median ratio of its
+/// non-zero ranges to the points' norms; `None` when there is no such field or the ratio is neither.
+fn range_unit(source: &Cloud) -> Option<f64> {
+    let range = source.attribute(RANGE_FIELD).filter(|a| a.count == 1)?;
+    let mut ratios: Vec<f64> = (0..source.len())
+        .step_by((source.len() / 512).max(1))
+        .filter_map(|i| {
+            let (r, n) = (range.values.get_f64(i), norm(&source.xyz[i]));
+            (r > 0.0 && n > 0.0).then(|| r / n)
+        })
+        .collect();
+    if ratios.is_empty() {
+        return None;
+    }
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios[ratios.len() / 2];
+    [1.0, 1000.0].into_iter().find(|unit| (median / unit - 1.0).abs() < 0.1)
 }
 
 /// Like [`moved_sweep`] for a subset of the source's points: point `k` of the output is `source[indices[k]]`
@@ -46,5 +83,28 @@ mod tests {
         assert_eq!(out.stamp, Time::new(100, 500_000_000));
         assert_eq!(out.attribute("timestamp").unwrap().values, Column::F64(vec![100.45, 100.5]));
         assert_eq!(out.xyz[1], [1.0; 3]);
+    }
+
+    #[test]
+    fn a_range_field_follows_the_moved_points_in_its_own_unit() {
+        let source = Cloud::from_columns(
+            "lidar",
+            Time::new(1, 0),
+            vec![[3.0, 4.0, 0.0], [0.0, 0.0, 2.0]],
+            vec![Attribute::new("range", 1, Column::U32(vec![5003, 1998]))],
+            None,
+        );
+        let out = moved_sweep(&source, vec![[6.0, 8.0, 0.0], [0.0, 1.0, 0.0]], Time::new(1, 0));
+        assert_eq!(out.attribute("range").unwrap().values, Column::U32(vec![10000, 1000]));
+        // A range field in metres stays in metres.
+        let metres = Cloud::from_columns(
+            "lidar",
+            Time::new(1, 0),
+            vec![[3.0, 4.0, 0.0]],
+            vec![Attribute::new("range", 1, Column::F32(vec![5.0]))],
+            None,
+        );
+        let out = moved_sweep(&metres, vec![[0.0, 0.0, 7.5]], Time::new(1, 0));
+        assert_eq!(out.attribute("range").unwrap().values, Column::F32(vec![7.5]));
     }
 }
