@@ -1,5 +1,10 @@
 //! The sliding window of the last four sweeps: admits sweeps in stamp order, drops duplicates and stragglers,
 //! and starts over after a gap or a jump back in time (a bag played in a loop).
+//!
+//! A gap follows the input's own period: a step is a gap when it is longer than `max_gap_s` *and* longer than
+//! [`GAP_PERIODS`] times the median of the last [`PERIOD_HISTORY`] steps (before the first step, `max_gap_s`
+//! stands for the period). So a 3.3 Hz input (0.3 s steps) is not
+//! broken after every sweep by `max_gap_s: 0.3`, while one dropped second in a 10 Hz stream still is.
 
 use std::collections::VecDeque;
 
@@ -7,6 +12,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::cloud::Cloud;
 use crate::model::WINDOW_LEN;
+
+/// A step longer than this many recent periods (and than `max_gap_s`) is a gap.
+pub const GAP_PERIODS: f64 = 2.5;
+/// Steps the period estimate is the median of.
+pub const PERIOD_HISTORY: usize = 5;
 
 /// Which interval of a full window is filled with synthetic sweeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -25,7 +35,8 @@ pub enum Interval {
 #[serde(default, deny_unknown_fields)]
 pub struct WindowConfig {
     pub interval: Interval,
-    /// A step between consecutive sweeps longer than this (s) starts a new window.
+    /// A step between consecutive sweeps longer than this (s) and than [`GAP_PERIODS`] recent periods starts a
+    /// new window.
     pub max_gap_s: f64,
 }
 
@@ -58,11 +69,13 @@ pub enum Admission {
 pub struct SweepWindow {
     config: WindowConfig,
     sweeps: VecDeque<Cloud>,
+    /// The last positive steps between admitted sweeps (ns), kept across resets: the input's period.
+    steps: VecDeque<i64>,
 }
 
 impl SweepWindow {
     pub fn new(config: WindowConfig) -> Self {
-        Self { config, sweeps: VecDeque::with_capacity(WINDOW_LEN + 1) }
+        Self { config, sweeps: VecDeque::with_capacity(WINDOW_LEN + 1), steps: VecDeque::new() }
     }
 
     pub fn config(&self) -> &WindowConfig {
@@ -90,6 +103,13 @@ impl SweepWindow {
         self.sweeps.clear();
     }
 
+    /// The input's recent period: the median of the last steps (ns), if any.
+    pub fn period_ns(&self) -> Option<f64> {
+        let mut steps: Vec<i64> = self.steps.iter().copied().collect();
+        steps.sort_unstable();
+        steps.get(steps.len() / 2).map(|&s| s as f64)
+    }
+
     /// Offers a sweep to the window.
     pub fn push(&mut self, sweep: Cloud) -> Admission {
         if sweep.is_empty() {
@@ -107,10 +127,19 @@ impl SweepWindow {
             }
             if step < 0 {
                 self.sweeps.clear();
+                self.steps.clear();
                 admission = Admission::ResetAfterJumpBack;
-            } else if step > max_gap_ns {
-                self.sweeps.clear();
-                admission = Admission::ResetAfterGap;
+            } else {
+                // Before any period is known (the second sweep of a stream), `max_gap_s` stands for it.
+                let period = self.period_ns().unwrap_or(max_gap_ns as f64);
+                if step > max_gap_ns && step as f64 > GAP_PERIODS * period {
+                    self.sweeps.clear();
+                    admission = Admission::ResetAfterGap;
+                }
+                self.steps.push_back(step);
+                if self.steps.len() > PERIOD_HISTORY {
+                    self.steps.pop_front();
+                }
             }
         }
         self.sweeps.push_back(sweep);
@@ -153,5 +182,30 @@ mod tests {
         assert_eq!(w.len(), 1);
         let empty = Cloud::from_xyz("l", Time::from_nanos(5), vec![]);
         assert_eq!(w.push(empty), Admission::Empty);
+    }
+
+    #[test]
+    fn a_gap_follows_the_input_period() {
+        // 3.3 Hz input (303 ms steps) against max_gap_s 0.3: no step breaks the window.
+        let mut w = SweepWindow::new(WindowConfig { max_gap_s: 0.3, ..Default::default() });
+        assert_eq!(w.push(sweep(0)), Admission::Accepted { full: false });
+        for k in 1..8 {
+            assert!(matches!(w.push(sweep(303 * k)), Admission::Accepted { .. }), "step {k}");
+        }
+        assert!(w.is_full());
+        // A dropout of four periods is a gap all the same.
+        assert_eq!(w.push(sweep(303 * 7 + 1300)), Admission::ResetAfterGap);
+        // 10 Hz: a 0.6 s step is over max_gap_s 0.5 and over 2.5 periods.
+        let mut w = SweepWindow::new(WindowConfig::default());
+        for k in 0..6 {
+            w.push(sweep(100 * k));
+        }
+        assert_eq!(w.period_ns(), Some(1e8));
+        assert_eq!(w.push(sweep(1100)), Admission::ResetAfterGap);
+        // The second sweep of a stream, an hour after the first: a gap (2.5 × max_gap_s stands for the period).
+        let mut w = SweepWindow::new(WindowConfig::default());
+        w.push(sweep(0));
+        assert_eq!(w.push(sweep(1250)), Admission::Accepted { full: false });
+        assert_eq!(w.push(sweep(3_600_000)), Admission::ResetAfterGap);
     }
 }
