@@ -13,7 +13,8 @@
     # Which interval of the window is filled: middle (between the two middle sweeps; the papers' setting, the
     # model sees context on both sides, one sweep period more latency) or latest (between the newest two).
     interval: middle
-    # A step between consecutive sweeps longer than this (s) starts a new window (a dropout, a paused bag).
+    # A step between consecutive sweeps longer than this (s) and than 2.5 recent input periods starts a new
+    # window (a dropout, a paused bag).
     max_gap_s: 0.5
     # k: k − 1 evenly spaced synthetic sweeps between two real ones (2 doubles the rate; 1..=100).
     upsample_factor: 2

@@ -13,7 +13,7 @@
     model: neurogauss
     # middle: fill between the two middle sweeps of the window (context on both sides; the papers' setting).
     interval: middle
-    # A step between consecutive sweeps longer than this (s) starts a new window.
+    # A step between consecutive sweeps longer than this (s) and than 2.5 recent input periods starts a new window.
     max_gap_s: 0.5
     # k − 1 evenly spaced synthetic sweeps between two real ones (1..=100).
     upsample_factor: 2

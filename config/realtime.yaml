@@ -13,7 +13,7 @@
     model: neurogauss
     # latest: fill between the newest two sweeps (lowest latency; the model sees no sweep after the interval).
     interval: latest
-    # A step between consecutive sweeps longer than this (s) starts a new window.
+    # A step between consecutive sweeps longer than this (s) and than 2.5 recent input periods starts a new window.
     max_gap_s: 0.3
     # k − 1 evenly spaced synthetic sweeps between two real ones (1..=100).
     upsample_factor: 2

@@ -298,8 +298,10 @@ mod tests {
 
     #[test]
     fn copy_nearest_scores_its_earlier_neighbour() {
-        let mut engine = UpsamplerConfig::default();
-        engine.model = ModelConfig { kind: ModelKind::Nearest, ..Default::default() };
+        let engine = UpsamplerConfig {
+            model: ModelConfig { kind: ModelKind::Nearest, ..Default::default() },
+            ..Default::default()
+        };
         let report = replay(&wall(), engine, &ReplayOptions { factor: 2, intervals: None }, None, |_, _| {}).unwrap();
         // Withheld 1, 3, 5 (7 is after the last input).
         assert_eq!(report.intervals, 3);

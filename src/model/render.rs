@@ -80,6 +80,9 @@ struct Seen {
     z: f32,
 }
 
+/// The best scene point on one side of a ray so far: its angular distance and the point.
+type Candidate = Option<(f32, Seen)>;
+
 fn seen(p: &[f32; 3]) -> Seen {
     let horizontal = (p[0] * p[0] + p[1] * p[1]).sqrt();
     Seen {
@@ -145,8 +148,8 @@ impl SceneView {
             ((da * cos_el).powi(2) + (s.elevation - u.elevation).powi(2)).sqrt()
         };
         let centre = column_index(u.azimuth, self.column_width, self.columns);
-        let (mut above, mut below): (Option<(f32, Seen)>, Option<(f32, Seen)>) = (None, None);
-        let consider = |slot: &mut Option<(f32, Seen)>, s: Seen| {
+        let (mut above, mut below): (Candidate, Candidate) = (None, None);
+        let consider = |slot: &mut Candidate, s: Seen| {
             let a = angle(&s);
             if slot.is_none_or(|(best, _)| a < best) {
                 *slot = Some((a, s));
