@@ -63,7 +63,8 @@ pub struct ReplayReport {
     pub model: String,
     pub dataset: String,
     pub intervals: usize,
-    /// Withheld sweeps with no synthetic sweep near their stamp (outside the input's span, a skipped window).
+    /// Withheld sweeps between two inputs with no synthetic sweep near their stamp (a window that failed or was
+    /// broken by a gap). Withheld sweeps after the last input lie in no interval and are not counted.
     pub unmatched: usize,
     pub cd_mean: f64,
     pub cd_prev_mean: f64,
@@ -303,9 +304,9 @@ mod tests {
             ..Default::default()
         };
         let report = replay(&wall(), engine, &ReplayOptions { factor: 2, intervals: None }, None, |_, _| {}).unwrap();
-        // Withheld 1, 3, 5 (7 is after the last input).
+        // Withheld 1, 3, 5 (7 is after the last input: no interval holds it).
         assert_eq!(report.intervals, 3);
-        assert_eq!(report.unmatched, 1);
+        assert_eq!(report.unmatched, 0);
         assert_eq!(report.per_interval.iter().map(|s| s.truth_index).collect::<Vec<_>>(), vec![1, 3, 5]);
         for s in &report.per_interval {
             // The midpoint ties to the earlier sweep: 1 m off each way → CD = 2 m², F = 0; it equals the previous.
