@@ -26,6 +26,13 @@
 //! - DHB, the 8 hard windows 88–116, W=128, M=32: nearest 1.560 / 7.605, fused 1.788 / 17.237, blended 1.517 /
 //!   7.505. `fused` mixes two scan patterns and halves each, which EMD punishes.
 //!
+//! Ego-motion first (`ego_motion.enabled`): the window's sweeps are registered to each other
+//! ([`crate::model::baselines::EgoMotion`], each pair once) and moved into the first sweep's frame before
+//! anything is fitted, so the static world stands still and the network models only what is left — moving
+//! vehicles, people. A prediction is the compensated points plus the residual flow, moved into the sensor frame
+//! at t by the interpolated pose. A residual shorter than `ego_motion.residual_gate` (m) is sensor noise and
+//! fitting noise on a static surface: it is zeroed, so such a point stays exactly where ego-motion puts it.
+//!
 //! The real-time config keeps `nearest`: blending costs a second full-resolution prediction and a k-d tree, the
 //! trajectory three of each.
 
@@ -33,6 +40,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use nalgebra::{Isometry3, Point3};
+
+use super::baselines::{interpolate, EgoMotion, IcpConfig};
 use super::blend::blend_towards;
 use super::flow::FlowNetwork;
 use super::losses::{LossConfig, WindowLosses};
@@ -55,6 +65,23 @@ pub enum Assembly {
     #[default]
     Blended,
     Trajectory,
+}
+
+/// Ego-motion compensation before a learned fit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EgoMotionConfig {
+    /// Register the window and fit the residual (false: the papers' way, the network models all motion).
+    pub enabled: bool,
+    /// A residual displacement shorter than this (m) is zeroed.
+    pub residual_gate: f32,
+    pub icp: IcpConfig,
+}
+
+impl Default for EgoMotionConfig {
+    fn default() -> Self {
+        Self { enabled: false, residual_gate: 0.1, icp: IcpConfig::default() }
+    }
 }
 
 /// Settings shared by the learned models' fits.
@@ -86,6 +113,8 @@ pub struct FitConfig {
     /// shares three of its four sweeps with the one before, and in window-normalised time the flow it learned
     /// (mostly a function of t_dst − t_src) carries over, so far fewer iterations reach the same loss.
     pub warm_start: bool,
+    /// Ego-motion first, the residual learned.
+    pub ego_motion: EgoMotionConfig,
 }
 
 impl Default for FitConfig {
@@ -105,6 +134,7 @@ impl Default for FitConfig {
             snap_radius: 2.0,
             predict_voxel: 0.0,
             warm_start: false,
+            ego_motion: EgoMotionConfig::default(),
         }
     }
 }
@@ -195,6 +225,10 @@ struct Fitted<N> {
     network: N,
     optimizer: Adam,
     sweeps: Vec<Cloud>,
+    /// Each sweep's points in the common frame (the first sweep's; the sweeps' own without ego-motion).
+    common: Vec<Vec<[f32; 3]>>,
+    /// Each sweep's sensor pose in the common frame.
+    poses: [Isometry3<f64>; 4],
     times: WindowTimes,
     /// The middle frames' points followed through the window (the `trajectory` assembly), built on first use.
     trajectories: [Option<Trajectories>; 2],
@@ -205,27 +239,65 @@ pub struct LearnedModel<N: FlowNetwork> {
     name: &'static str,
     config: FitConfig,
     make: Box<dyn Fn(u64) -> N + Send>,
+    ego: EgoMotion,
     fitted: Option<Fitted<N>>,
+}
+
+fn transform(pose: &Isometry3<f64>, p: &[f32; 3]) -> [f32; 3] {
+    let q = pose * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+    [q.x as f32, q.y as f32, q.z as f32]
 }
 
 impl<N: FlowNetwork> LearnedModel<N> {
     pub fn new(name: &'static str, config: FitConfig, make: impl Fn(u64) -> N + Send + 'static) -> Self {
-        Self { name, config, make: Box::new(make), fitted: None }
+        Self { name, config, make: Box::new(make), ego: EgoMotion::new(config.ego_motion.icp), fitted: None }
     }
 
     pub fn config(&self) -> &FitConfig {
         &self.config
     }
 
-    /// Frame `source`'s points moved to `stamp` by the fitted flow.
+    /// Frame `source`'s points moved to `stamp` by the fitted flow, in the common frame.
     fn warped_points(&mut self, source: usize, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
         let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         let frame_times = fitted.times.frame_times();
         let (t_src, t_dst) = (frame_times[source] as f32, fitted.times.normalised(stamp) as f32);
-        let sweep = &fitted.sweeps[source];
+        let points = &fitted.common[source];
         let network = &mut fitted.network;
-        let flow = shared_flow(&sweep.xyz, self.config.predict_voxel, |points| network.predict(points, t_src, t_dst));
-        Ok(sweep.xyz.iter().zip(&flow).map(|(p, f)| [p[0] + f[0], p[1] + f[1], p[2] + f[2]]).collect())
+        let flow = shared_flow(points, self.config.predict_voxel, |points| network.predict(points, t_src, t_dst));
+        let gate = if self.config.ego_motion.enabled { self.config.ego_motion.residual_gate } else { 0.0 };
+        let g2 = gate * gate;
+        Ok(points
+            .iter()
+            .zip(&flow)
+            .map(|(p, f)| {
+                if f[0] * f[0] + f[1] * f[1] + f[2] * f[2] < g2 {
+                    *p
+                } else {
+                    [p[0] + f[0], p[1] + f[1], p[2] + f[2]]
+                }
+            })
+            .collect())
+    }
+
+    /// The map from the common frame into the sensor frame at `stamp` (the pose interpolated on SE(3) between
+    /// the frames around it; the identity without ego-motion).
+    fn to_sensor_at(&self, stamp: Time) -> Result<Isometry3<f64>, ModelError> {
+        let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
+        let tau = fitted.times.normalised(stamp);
+        let frame_times = fitted.times.frame_times();
+        let a = (0..3).rfind(|&i| frame_times[i] <= tau).unwrap_or(0);
+        let s = ((tau - frame_times[a]) / (frame_times[a + 1] - frame_times[a])).clamp(0.0, 1.0);
+        Ok(interpolate(&fitted.poses[a], &fitted.poses[a + 1], s).inverse())
+    }
+
+    /// Points of the common frame seen from the sensor at `stamp`.
+    fn into_sensor_frame(&self, mut xyz: Vec<[f32; 3]>, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
+        if self.config.ego_motion.enabled {
+            let to_sensor = self.to_sensor_at(stamp)?;
+            xyz.iter_mut().for_each(|p| *p = transform(&to_sensor, p));
+        }
+        Ok(xyz)
     }
 
     /// Frame `source`'s points followed through the window: flowed to every other frame time and snapped onto
@@ -240,7 +312,7 @@ impl<N: FlowNetwork> LearnedModel<N> {
                 .collect::<Result<_, _>>()?;
             let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
             let positions: [Vec<[f32; 3]>; 4] = std::array::from_fn(|k| {
-                let frame = &fitted.sweeps[k].xyz;
+                let frame = &fitted.common[k];
                 if k == source {
                     frame.clone()
                 } else {
@@ -255,6 +327,7 @@ impl<N: FlowNetwork> LearnedModel<N> {
     /// Frame `source` as a sweep at `stamp` (its layout and attributes, its points moved).
     fn warp(&mut self, source: usize, stamp: Time) -> Result<Cloud, ModelError> {
         let xyz = self.warped_points(source, stamp)?;
+        let xyz = self.into_sensor_frame(xyz, stamp)?;
         let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
         Ok(moved_sweep(&fitted.sweeps[source], xyz, stamp))
     }
@@ -267,17 +340,25 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
 
     fn fit(&mut self, window: &[Cloud]) -> Result<FitReport, ModelError> {
         check_window(window)?;
+        let start = Instant::now();
         let times = WindowTimes::of(window);
         let tau = times.frame_times().map(|t| t as f32);
-        let frames: Vec<Vec<[f32; 3]>> = window
+        let (poses, common) = if self.config.ego_motion.enabled {
+            let poses = self.ego.window_poses(window);
+            let common = window.iter().zip(&poses).map(|(c, pose)| c.xyz.iter().map(|p| transform(pose, p)).collect());
+            (poses, common.collect())
+        } else {
+            ([Isometry3::identity(); 4], window.iter().map(|c| c.xyz.clone()).collect::<Vec<_>>())
+        };
+        let frames: Vec<Vec<[f32; 3]>> = common
             .iter()
             .enumerate()
-            .map(|(i, c)| {
-                if self.config.fit_points == 0 || c.len() <= self.config.fit_points {
-                    c.xyz.clone()
+            .map(|(i, xyz)| {
+                if self.config.fit_points == 0 || xyz.len() <= self.config.fit_points {
+                    xyz.clone()
                 } else {
-                    let idx = sampling::random_indices(c.len(), self.config.fit_points, self.config.seed + i as u64);
-                    idx.into_iter().map(|j| c.xyz[j]).collect()
+                    let idx = sampling::random_indices(xyz.len(), self.config.fit_points, self.config.seed + i as u64);
+                    idx.into_iter().map(|j| xyz[j]).collect()
                 }
             })
             .collect();
@@ -285,8 +366,18 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             Some(previous) if self.config.warm_start => (previous.network, previous.optimizer),
             _ => ((self.make)(self.config.seed), optimizer(&self.config)),
         };
-        let report = fit_network_with(&mut network, &mut optimizer, &frames, &tau, &self.config);
-        self.fitted = Some(Fitted { network, optimizer, sweeps: window.to_vec(), times, trajectories: [None, None] });
+        let mut report = fit_network_with(&mut network, &mut optimizer, &frames, &tau, &self.config);
+        // The fit's wall time includes the registration.
+        report.wall = start.elapsed();
+        self.fitted = Some(Fitted {
+            network,
+            optimizer,
+            sweeps: window.to_vec(),
+            common,
+            poses,
+            times,
+            trajectories: [None, None],
+        });
         Ok(report)
     }
 
@@ -296,7 +387,10 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         fitted.times.check_inside(stamp)?;
         let frame_times = fitted.times.frame_times();
         let tau = fitted.times.normalised(stamp);
-        let nearer = if (tau - frame_times[1]).abs() <= (tau - frame_times[2]).abs() { 1 } else { 2 };
+        // The frames around t: the middle two for the papers' targets (and `middle` mode), the last two in
+        // `latest` mode. The nearer one is warped; `blended` blends it towards the other.
+        let a = (0..3).rfind(|&i| frame_times[i] <= tau).unwrap_or(0);
+        let (nearer, other) = if tau - frame_times[a] <= frame_times[a + 1] - tau { (a, a + 1) } else { (a + 1, a) };
         match self.config.assembly {
             Assembly::Nearest => self.warp(nearer, stamp),
             Assembly::Fused => {
@@ -309,11 +403,11 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 Ok(merged.select(&keep))
             }
             Assembly::Blended => {
-                let other = 3 - nearer;
                 let mut near = self.warp(nearer, stamp)?;
                 let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs();
                 if weight > 0.0 {
                     let far = self.warped_points(other, stamp)?;
+                    let far = self.into_sensor_frame(far, stamp)?;
                     let tree = crate::metrics::NearestNeighbors::new(&far);
                     let same = |p: &[f32; 3]| *p;
                     near.xyz =
@@ -322,7 +416,10 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 Ok(near)
             }
             Assembly::Trajectory => {
+                // Trajectories follow the middle frames' points.
+                let nearer = nearer.clamp(SOURCES[0], SOURCES[1]);
                 let xyz = self.trajectories(nearer)?.at(tau);
+                let xyz = self.into_sensor_frame(xyz, stamp)?;
                 let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
                 Ok(moved_sweep(&fitted.sweeps[nearer], xyz, stamp))
             }
@@ -332,5 +429,6 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
     /// Drops the fitted network, so the next fit starts from a fresh one even with `warm_start`.
     fn reset(&mut self) {
         self.fitted = None;
+        self.ego.reset();
     }
 }

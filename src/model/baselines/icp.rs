@@ -13,7 +13,7 @@ use crate::cloud::sampling::voxel_indices;
 use crate::metrics::NearestNeighbors;
 
 /// ICP settings; the defaults suit 32–128 beam automotive LiDAR sweeps 0.1–0.4 s apart.
-#[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct IcpConfig {
     /// Voxel edge (m) for downsampling both sweeps.
