@@ -1,6 +1,6 @@
 # lidar_upsampler — low-latency parameters (a ROS 2 params file).
 #
-# NeuroGauss4D-PCI inside one 10 Hz sweep period on 2 CPU cores: a small network (W = 32, 16 Gaussians) fitted
+# NeuroGauss4D-PCI inside one 10 Hz sweep period on 2 CPU cores: ego-motion first, then a small network (W = 32, 16 Gaussians) fitted
 # on 1024 points per sweep, 3 iterations per window from the previous window's network (warm start: three of the
 # four sweeps are shared), predicted at full resolution with one evaluation per 0.6 m voxel. The newest interval
 # is filled (no extra sweep of latency) and the real sweeps are republished so the output is one uniform stream.
@@ -90,6 +90,14 @@
           assembly: nearest
           # One network evaluation per voxel of this edge (m) at full resolution.
           predict_voxel: 0.6
+          # Ego-motion first (src/model/fit.rs): the window registered (each sweep pair once), the network fitted
+          # to what is left in the first sweep's frame, and a residual under residual_gate (m) zeroed: on the
+          # replay protocol (×2) PandaSet CD 0.1293 → 0.1152, F 0.660 → 0.843; KITTI-360 0.1117 → 0.0714,
+          # F 0.671 → 0.798. Gates 0.5 / 1.0 score better still (PandaSet F 0.884 / 0.897, blended) because the
+          # residual these 3 iterations on 1024 points learn is mostly noise: at 1 m almost none is left.
+          ego_motion:
+            enabled: true
+            residual_gate: 0.3
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # points_in history depth (best effort, keep last): shallow, the newest sweep matters.

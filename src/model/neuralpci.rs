@@ -146,4 +146,57 @@ mod tests {
         warm.reset();
         assert_eq!(curve(&mut warm), fresh);
     }
+
+    /// A box room seen from a sensor moving 0.3 m per sweep along x (every point static).
+    fn room_sweep(k: i64) -> Cloud {
+        let mut pts = Vec::new();
+        for a in 0..60 {
+            for b in 0..30 {
+                let (u, v) = (a as f32 * 0.3 - 9.0, b as f32 * 0.3);
+                pts.push([u, v - 5.0, -1.5]);
+                pts.push([u, 8.0, v * 0.3 - 1.5]);
+                pts.push([12.0, u * 0.5, v * 0.3 - 1.5]);
+                pts.push([u, -6.0 + v * 0.05, v * 0.3 - 1.5]);
+            }
+        }
+        let shift = 0.3 * k as f32;
+        let xyz = pts.into_iter().map(|p| [p[0] - shift, p[1], p[2]]).collect();
+        Cloud::from_xyz("l", crate::cloud::Time::from_nanos(k * 100_000_000), xyz)
+    }
+
+    /// Ego-motion first: in a static world every residual is under the gate, so the prediction is the nearer
+    /// sweep moved by the registered, interpolated ego-motion — whatever the barely fitted network says.
+    #[test]
+    fn ego_motion_first_leaves_a_static_world_to_the_registration() {
+        let window: Vec<Cloud> = (0..4).map(room_sweep).collect();
+        let fit = |enabled: bool| {
+            let mut model = neuralpci(NeuralPciConfig {
+                width: 16,
+                fit: FitConfig {
+                    iterations: 2,
+                    fit_points: 512,
+                    assembly: Assembly::Nearest,
+                    ego_motion: crate::model::fit::EgoMotionConfig {
+                        enabled,
+                        residual_gate: 5.0,
+                        icp: crate::model::baselines::IcpConfig { voxel: 0.2, ..Default::default() },
+                    },
+                    ..FitConfig::default()
+                },
+            });
+            model.fit(&window).unwrap();
+            model
+        };
+        let midpoint = crate::cloud::Time::from_nanos(150_000_000);
+        let predicted = fit(true).predict(midpoint).unwrap();
+        // Sweep 1 seen from 0.15 m further along x.
+        for (p, q) in window[1].xyz.iter().zip(&predicted.xyz) {
+            let error = ((p[0] - 0.15 - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+            assert!(error < 0.02, "{p:?} → {q:?}");
+        }
+        // Without ego-motion the two-iteration network cannot place the sweep.
+        let plain = fit(false).predict(midpoint).unwrap();
+        let truth: Vec<[f32; 3]> = window[1].xyz.iter().map(|p| [p[0] - 0.15, p[1], p[2]]).collect();
+        assert!(chamfer(&plain.xyz, &truth) > 10.0 * chamfer(&predicted.xyz, &truth));
+    }
 }
