@@ -292,7 +292,7 @@ impl<N: FlowNetwork> LearnedModel<N> {
     }
 
     /// Points of the common frame seen from the sensor at `stamp`.
-    fn into_sensor_frame(&self, mut xyz: Vec<[f32; 3]>, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
+    fn to_sensor_frame(&self, mut xyz: Vec<[f32; 3]>, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
         if self.config.ego_motion.enabled {
             let to_sensor = self.to_sensor_at(stamp)?;
             xyz.iter_mut().for_each(|p| *p = transform(&to_sensor, p));
@@ -327,7 +327,7 @@ impl<N: FlowNetwork> LearnedModel<N> {
     /// Frame `source` as a sweep at `stamp` (its layout and attributes, its points moved).
     fn warp(&mut self, source: usize, stamp: Time) -> Result<Cloud, ModelError> {
         let xyz = self.warped_points(source, stamp)?;
-        let xyz = self.into_sensor_frame(xyz, stamp)?;
+        let xyz = self.to_sensor_frame(xyz, stamp)?;
         let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
         Ok(moved_sweep(&fitted.sweeps[source], xyz, stamp))
     }
@@ -407,7 +407,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs();
                 if weight > 0.0 {
                     let far = self.warped_points(other, stamp)?;
-                    let far = self.into_sensor_frame(far, stamp)?;
+                    let far = self.to_sensor_frame(far, stamp)?;
                     let tree = crate::metrics::NearestNeighbors::new(&far);
                     let same = |p: &[f32; 3]| *p;
                     near.xyz =
@@ -419,7 +419,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 // Trajectories follow the middle frames' points.
                 let nearer = nearer.clamp(SOURCES[0], SOURCES[1]);
                 let xyz = self.trajectories(nearer)?.at(tau);
-                let xyz = self.into_sensor_frame(xyz, stamp)?;
+                let xyz = self.to_sensor_frame(xyz, stamp)?;
                 let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
                 Ok(moved_sweep(&fitted.sweeps[nearer], xyz, stamp))
             }

@@ -83,11 +83,11 @@ impl EgoMotion {
         self.registrations += 1;
         let target = match self.target.take() {
             Some((stamp, target)) if stamp == from.stamp => target,
-            _ => PointToPlaneIcp::new(&from.xyz, self.config.clone()),
+            _ => PointToPlaneIcp::new(&from.xyz, self.config),
         };
         // The newest sweep is prepared once: its downsampled points are this pair's source, and it is the
         // next pair's target.
-        let newest = PointToPlaneIcp::new(&to.xyz, self.config.clone());
+        let newest = PointToPlaneIcp::new(&to.xyz, self.config);
         let pose = target.register_downsampled(newest.points(), guess).pose;
         self.target = Some((to.stamp, newest));
         pose

@@ -48,7 +48,7 @@ pub struct RigidEgoMotion {
 
 impl RigidEgoMotion {
     pub fn new(config: RigidConfig) -> Self {
-        Self { ego: EgoMotion::new(config.icp.clone()), config, fitted: None }
+        Self { ego: EgoMotion::new(config.icp), config, fitted: None }
     }
 
     /// The fitted sensor poses (sweep frame → first sweep's frame).
