@@ -96,7 +96,9 @@
           # F 0.671 → 0.798. Gates 0.5 / 1.0 score better still (PandaSet F 0.884 / 0.897, blended) because the
           # residual these 3 iterations on 1024 points learn is mostly noise: at 1 m almost none is left.
           ego_motion:
+            # Register the window and fit only the residual.
             enabled: true
+            # Residuals shorter than this (m) are zeroed: the point stays where ego-motion puts it.
             residual_gate: 0.3
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
