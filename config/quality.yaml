@@ -63,6 +63,18 @@
           fit_points: 8192
           # Both middle sweeps warped to t, the nearer blended towards the other (src/model/blend.rs).
           assembly: blended
+          # Ego-motion first, the residual fitted on and applied to the moving points only (as realtime.yaml).
+          # Replay PandaSet ×2: CD 0.0785, F 0.901, above ground 0.0806 (realtime.yaml 0.0811 / 0.881 / 0.0793).
+          ego_motion:
+            # Register the window and fit only the residual.
+            enabled: true
+            # Residuals shorter than this (m) are zeroed.
+            residual_gate: 0.3
+            moving_points:
+              # Fit the residual on the moving points only.
+              enabled: true
+              # Distance (m) to the neighbouring sweeps beyond which a voxel moved.
+              threshold: 2.0
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # points_in history depth (best effort, keep last).

@@ -92,14 +92,28 @@
           predict_voxel: 0.6
           # Ego-motion first (src/model/fit.rs): the window registered (each sweep pair once), the network fitted
           # to what is left in the first sweep's frame, and a residual under residual_gate (m) zeroed: on the
-          # replay protocol (×2) PandaSet CD 0.1293 → 0.1152, F 0.660 → 0.843; KITTI-360 0.1117 → 0.0714,
-          # F 0.671 → 0.798. Gates 0.5 / 1.0 score better still (PandaSet F 0.884 / 0.897, blended) because the
-          # residual these 3 iterations on 1024 points learn is mostly noise: at 1 m almost none is left.
+          # replay protocol (×2) PandaSet CD 0.1293 → 0.1130, F 0.660 → 0.845; KITTI-360 0.1117 → 0.0714,
+          # F 0.671 → 0.798 (every point's residual). Fitted on every point, the residual of 3 iterations on 1024
+          # points is mostly noise; on the moving points only (below) it helps.
           ego_motion:
             # Register the window and fit only the residual.
             enabled: true
             # Residuals shorter than this (m) are zeroed: the point stays where ego-motion puts it.
             residual_gate: 0.3
+            # The residual is fitted on, and applied to, only the points that moved (src/model/moving_points.rs):
+            # after registration, farther than threshold (m) from every point of the neighbouring sweeps.
+            # Replay ×2 (CD / F / CD above ground): PandaSet 0.1130 / 0.845 / 0.1212 → 0.0811 / 0.881 / 0.0793,
+            # KITTI-360 0.0714 / 0.798 / 0.0751 → 0.0688 / 0.801 / 0.0719 (thresholds 0.5 and 1.0 m: KITTI-360
+            # above ground 0.1208 and 0.0847). At 5 Hz input 2 m is 10 m/s; a 10 Hz input flags half the speeds less.
+            moving_points:
+              # Fit the residual on the moving points only.
+              enabled: true
+              # Voxel (m) the sweeps are compared in.
+              voxel: 0.3
+              # Distance (m) to the neighbouring sweeps beyond which a voxel moved.
+              threshold: 2.0
+              # ... or this share of its range, whichever is larger (the sparse far field).
+              range_share: 0.02
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # points_in history depth (best effort, keep last): shallow, the newest sweep matters.

@@ -46,12 +46,16 @@ use super::baselines::{interpolate, EgoMotion, IcpConfig};
 use super::blend::blend_towards;
 use super::flow::FlowNetwork;
 use super::losses::{LossConfig, WindowLosses};
+use super::moving_points::{moving_points, MovingPointsConfig};
 use super::output::moved_sweep;
 use super::shared_flow::shared_flow;
 use super::trajectory::{snap, Snap, Trajectories};
 use super::{check_window, FitReport, ModelError, SceneModel, WindowTimes};
 use crate::cloud::{sampling, Cloud, Time};
 use crate::nn::{Adam, AdamConfig};
+
+/// Fewest moving points per sweep worth fitting a residual to.
+pub const MIN_MOVING_POINTS: usize = 16;
 
 /// The window frames that are warped (the two middle ones).
 pub const SOURCES: [usize; 2] = [1, 2];
@@ -76,11 +80,13 @@ pub struct EgoMotionConfig {
     /// A residual displacement shorter than this (m) is zeroed.
     pub residual_gate: f32,
     pub icp: IcpConfig,
+    /// Fit and apply the residual only where something moved ([`crate::model::moving_points`]).
+    pub moving_points: MovingPointsConfig,
 }
 
 impl Default for EgoMotionConfig {
     fn default() -> Self {
-        Self { enabled: false, residual_gate: 0.1, icp: IcpConfig::default() }
+        Self { enabled: false, residual_gate: 0.1, icp: IcpConfig::default(), moving_points: Default::default() }
     }
 }
 
@@ -229,6 +235,8 @@ struct Fitted<N> {
     common: Vec<Vec<[f32; 3]>>,
     /// Each sweep's sensor pose in the common frame.
     poses: [Isometry3<f64>; 4],
+    /// Per sweep, the points whose residual is applied (`None`: all).
+    moving: Option<Vec<Vec<bool>>>,
     times: WindowTimes,
     /// The middle frames' points followed through the window (the `trajectory` assembly), built on first use.
     trajectories: [Option<Trajectories>; 2],
@@ -267,11 +275,13 @@ impl<N: FlowNetwork> LearnedModel<N> {
         let flow = shared_flow(points, self.config.predict_voxel, |points| network.predict(points, t_src, t_dst));
         let gate = if self.config.ego_motion.enabled { self.config.ego_motion.residual_gate } else { 0.0 };
         let g2 = gate * gate;
+        let moving = fitted.moving.as_ref().map(|m| &m[source]);
         Ok(points
             .iter()
             .zip(&flow)
-            .map(|(p, f)| {
-                if f[0] * f[0] + f[1] * f[1] + f[2] * f[2] < g2 {
+            .enumerate()
+            .map(|(i, (p, f))| {
+                if moving.is_some_and(|m| !m[i]) || f[0] * f[0] + f[1] * f[1] + f[2] * f[2] < g2 {
                     *p
                 } else {
                     [p[0] + f[0], p[1] + f[1], p[2] + f[2]]
@@ -350,7 +360,14 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         } else {
             ([Isometry3::identity(); 4], window.iter().map(|c| c.xyz.clone()).collect::<Vec<_>>())
         };
-        let frames: Vec<Vec<[f32; 3]>> = common
+        let moving_config = self.config.ego_motion.moving_points;
+        let moving =
+            (self.config.ego_motion.enabled && moving_config.enabled).then(|| moving_points(&common, &moving_config));
+        // With the moving-point test the network sees only what moved; a window where something moved in too
+        // few places has nothing to fit, and no residual is applied.
+        let sources: &Vec<Vec<[f32; 3]>> = moving.as_ref().map_or(&common, |m| &m.samples);
+        let too_few = moving.as_ref().is_some_and(|m| m.samples.iter().any(|s| s.len() < MIN_MOVING_POINTS));
+        let frames: Vec<Vec<[f32; 3]>> = sources
             .iter()
             .enumerate()
             .map(|(i, xyz)| {
@@ -366,7 +383,21 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             Some(previous) if self.config.warm_start => (previous.network, previous.optimizer),
             _ => ((self.make)(self.config.seed), optimizer(&self.config)),
         };
-        let mut report = fit_network_with(&mut network, &mut optimizer, &frames, &tau, &self.config);
+        let mut report = if too_few {
+            FitReport::default()
+        } else {
+            fit_network_with(&mut network, &mut optimizer, &frames, &tau, &self.config)
+        };
+        let moving =
+            moving.map(
+                |m| {
+                    if too_few {
+                        m.masks.iter().map(|mask| vec![false; mask.len()]).collect()
+                    } else {
+                        m.masks
+                    }
+                },
+            );
         // The fit's wall time includes the registration.
         report.wall = start.elapsed();
         self.fitted = Some(Fitted {
@@ -375,6 +406,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             sweeps: window.to_vec(),
             common,
             poses,
+            moving,
             times,
             trajectories: [None, None],
         });

@@ -9,6 +9,7 @@ pub mod blend;
 pub mod fit;
 pub mod flow;
 pub mod losses;
+pub mod moving_points;
 pub mod neuralpci;
 pub mod neurogauss;
 pub mod output;

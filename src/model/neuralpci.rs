@@ -180,6 +180,7 @@ mod tests {
                         enabled,
                         residual_gate: 5.0,
                         icp: crate::model::baselines::IcpConfig { voxel: 0.2, ..Default::default() },
+                        ..Default::default()
                     },
                     ..FitConfig::default()
                 },
