@@ -2,7 +2,7 @@
 #
 # NeuroGauss4D-PCI inside one 10 Hz sweep period on 2 CPU cores: ego-motion first, then a small network (W = 32, 16 Gaussians) fitted
 # on 1024 points per sweep, 3 iterations per window from the previous window's network (warm start: three of the
-# four sweeps are shared), predicted at full resolution with one evaluation per 0.6 m voxel. The newest interval
+# four sweeps are shared), predicted at full resolution with one evaluation per 0.6 m voxel and blended. The newest interval
 # is filled (no extra sweep of latency) and the real sweeps are republished so the output is one uniform stream.
 # Measured with `lidar_upsampler bench --bag ../shared/data/pandaset-002 --topic /pandar64/points --config
 # config/realtime.yaml` (README, "Real time"). `lidar_upsampler node --ros-args --params-file config/realtime.yaml`.
@@ -86,8 +86,11 @@
           warm_start: true
           # Fitting subsample per sweep.
           fit_points: 1024
-          # The nearer sweep warped to t (one full-resolution prediction).
-          assembly: nearest
+          # The nearer sweep warped to t and blended towards the other sweep of the interval as registered
+          # (ego-motion first: through that sweep's own k-d tree, no second prediction). Replay PandaSet ×2:
+          # CD 0.0728 / F 0.901 / above ground 0.0738 against 0.0811 / 0.881 / 0.0793 with `nearest`; `bench`
+          # fit 58.0 ms + prediction 40.9 ms per window, 0 of 37 windows skipped at 10 Hz.
+          assembly: blended
           # One network evaluation per voxel of this edge (m) at full resolution.
           predict_voxel: 0.6
           # Ego-motion first (src/model/fit.rs): the window registered (each sweep pair once), the network fitted

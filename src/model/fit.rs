@@ -237,6 +237,8 @@ struct Fitted<N> {
     poses: [Isometry3<f64>; 4],
     /// Per sweep, the points whose residual is applied (`None`: all).
     moving: Option<Vec<Vec<bool>>>,
+    /// k-d trees of the sweeps in their own frames, built when an ego-motion blend first needs one.
+    trees: [Option<crate::metrics::NearestNeighbors>; 4],
     times: WindowTimes,
     /// The middle frames' points followed through the window (the `trajectory` assembly), built on first use.
     trajectories: [Option<Trajectories>; 2],
@@ -407,6 +409,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             common,
             poses,
             moving,
+            trees: Default::default(),
             times,
             trajectories: [None, None],
         });
@@ -437,7 +440,26 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             Assembly::Blended => {
                 let mut near = self.warp(nearer, stamp)?;
                 let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs();
-                if weight > 0.0 {
+                if weight > 0.0 && self.config.ego_motion.enabled {
+                    // Ego-motion first: blend towards the other sweep as registered (rigid's blend: a
+                    // nearest-neighbour scene flow), through its own k-d tree — no second network prediction.
+                    let to_sensor = self.to_sensor_at(stamp)?;
+                    let radius = self.config.blend_radius;
+                    let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
+                    let from_other = to_sensor * fitted.poses[other];
+                    let to_other = from_other.inverse();
+                    let raw = &fitted.sweeps[other].xyz;
+                    let tree = fitted.trees[other].get_or_insert_with(|| crate::metrics::NearestNeighbors::new(raw));
+                    near.xyz = blend_towards(
+                        &near.xyz,
+                        tree,
+                        raw,
+                        |p| transform(&to_other, p),
+                        |p| transform(&from_other, p),
+                        weight as f32,
+                        radius,
+                    );
+                } else if weight > 0.0 {
                     let far = self.warped_points(other, stamp)?;
                     let far = self.to_sensor_frame(far, stamp)?;
                     let tree = crate::metrics::NearestNeighbors::new(&far);
