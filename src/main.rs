@@ -56,6 +56,9 @@ enum Command {
         /// Replay: write every scored synthetic sweep to this folder as `synthetic_<index>.npy` ([N, 3] float32).
         #[arg(long)]
         save_sweeps: Option<PathBuf>,
+        /// Replay: register the sweeps even where the bag's `/tf` gives the sensor's pose.
+        #[arg(long)]
+        ignore_tf: bool,
         /// Leave out the first K windows.
         #[arg(long, default_value_t = 0)]
         skip_windows: usize,
@@ -112,16 +115,32 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Node(args) => lidar_upsampler::ros::cli::run_node_command(&args)?,
         Command::Play(args) => lidar_upsampler::ros::cli::run_play_command(&args)?,
         Command::Eval {
-            bag: Some(bag), topic, model, config, protocol, factor, intervals, save_sweeps, json, ..
+            bag: Some(bag),
+            topic,
+            model,
+            config,
+            protocol,
+            factor,
+            intervals,
+            save_sweeps,
+            ignore_tf,
+            json,
+            ..
         } if protocol == "replay" => {
             let sequence = eval::load_bag(&bag, topic.as_deref().expect("clap requires --topic"))?;
             let engine = lidar_upsampler::offline::resolve_engine(config.as_deref(), model, None)?.engine;
             let options = eval::ReplayOptions { factor, intervals };
+            let poses = match (ignore_tf, sequence.frames.first()) {
+                (false, Some(first)) => {
+                    lidar_upsampler::bag::sensor_poses(&lidar_upsampler::bag::BagReader::open(&bag)?, &first.frame_id)?
+                }
+                _ => Vec::new(),
+            };
             let bar = progress_bar(0, &format!("replay {}", engine.model.kind.name()));
             if let Some(dir) = &save_sweeps {
                 std::fs::create_dir_all(dir)?;
             }
-            let report = eval::replay(&sequence, engine, &options, save_sweeps.as_deref(), |done, total| {
+            let report = eval::replay(&sequence, engine, &options, &poses, save_sweeps.as_deref(), |done, total| {
                 bar.set_length(total as u64);
                 bar.set_position(done as u64);
             })?;

@@ -72,6 +72,7 @@ fn replay_scores_agree_with_scipy() {
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_path).unwrap()).unwrap();
     assert_eq!(report["protocol"], "replay");
+    assert_eq!(report["input_poses"], 20, "every input sweep's pose from the bag's /tf");
     assert_eq!(report["intervals"], 4);
     let ours = report["per_interval"].as_array().unwrap();
     assert_eq!(

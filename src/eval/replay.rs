@@ -82,15 +82,20 @@ pub struct ReplayReport {
     pub predict_ms_median: f64,
     /// Mean of synthetic points / withheld points.
     pub size_ratio_mean: f64,
+    /// Input sweeps that came with a `/tf` pose (ego-motion from `/tf` where a whole window has them).
+    pub input_poses: usize,
     pub per_interval: Vec<IntervalScore>,
 }
 
 /// Runs the replay protocol over `sequence` with the engine configured by `engine` (its schedule is replaced by
-/// the factor-K one). `progress(done, total)` is called after every input sweep.
+/// the factor-K one). `poses` are the sensor's poses from the recording's `/tf` (empty: ego-motion by
+/// registration); each input sweep's pose goes into the engine with it. `progress(done, total)` is called after
+/// every input sweep.
 pub fn replay(
     sequence: &Sequence,
     mut engine: UpsamplerConfig,
     options: &ReplayOptions,
+    poses: &[(crate::cloud::Time, nalgebra::Isometry3<f64>)],
     save: SaveSweeps,
     mut progress: impl FnMut(usize, usize),
 ) -> anyhow::Result<ReplayReport> {
@@ -115,7 +120,14 @@ pub fn replay(
     let mut synthetic: Vec<Cloud> = Vec::new();
     let (mut fit_ms, mut predict_ms) = (Vec::new(), Vec::new());
     let mut fitted = 0;
+    let mut posed = 0;
     for (done, &i) in inputs.iter().enumerate() {
+        let stamp = frames[i].stamp.as_nanos();
+        let near = poses.iter().filter(|(t, _)| (t.as_nanos() - stamp).abs() <= 1_000_000);
+        if let Some((t, pose)) = near.min_by_key(|(t, _)| (t.as_nanos() - stamp).abs()) {
+            upsampler.accept_pose(*t, *pose);
+            posed += 1;
+        }
         let outputs = upsampler.push_sweep(frames[i].clone())?;
         let stats = upsampler.stats();
         if stats.windows_fitted > fitted {
@@ -164,7 +176,9 @@ pub fn replay(
         }
     }
     anyhow::ensure!(!per_interval.is_empty(), "{}: no synthetic sweep landed on a withheld sweep", sequence.name);
-    Ok(summarise(sequence, k, model, unmatched, per_interval, &fit_ms, &predict_ms))
+    let mut report = summarise(sequence, k, model, unmatched, per_interval, &fit_ms, &predict_ms);
+    report.input_poses = posed;
+    Ok(report)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -240,6 +254,7 @@ fn summarise(
         fit_ms_median: median(fit_ms),
         predict_ms_median: median(predict_ms),
         size_ratio_mean: mean(|s| s.points as f64 / s.truth_points as f64),
+        input_poses: 0,
         per_interval,
     }
 }
@@ -303,7 +318,8 @@ mod tests {
             model: ModelConfig { kind: ModelKind::Nearest, ..Default::default() },
             ..Default::default()
         };
-        let report = replay(&wall(), engine, &ReplayOptions { factor: 2, intervals: None }, None, |_, _| {}).unwrap();
+        let report =
+            replay(&wall(), engine, &ReplayOptions { factor: 2, intervals: None }, &[], None, |_, _| {}).unwrap();
         // Withheld 1, 3, 5 (7 is after the last input: no interval holds it).
         assert_eq!(report.intervals, 3);
         assert_eq!(report.unmatched, 0);

@@ -485,4 +485,8 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         self.fitted = None;
         self.ego.reset();
     }
+
+    fn set_window_poses(&mut self, poses: Option<[Isometry3<f64>; 4]>) {
+        self.ego.set_given(poses);
+    }
 }

@@ -77,6 +77,10 @@ pub trait SceneModel: Send {
     /// Forgets everything carried from one window to the next (a warm start): the stream broke (a gap, a jump
     /// back in time), so the next window is unrelated to the last. Stateless models need do nothing.
     fn reset(&mut self) {}
+
+    /// The sensor's pose in a fixed frame (from `/tf`) at each sweep of the next window to be fitted, or `None`:
+    /// models that compensate ego-motion use them instead of registering the sweeps. Others ignore them.
+    fn set_window_poses(&mut self, _poses: Option<[nalgebra::Isometry3<f64>; WINDOW_LEN]>) {}
 }
 
 /// Checks the shape of a window: four non-empty sweeps, strictly increasing stamps.

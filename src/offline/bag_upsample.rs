@@ -7,6 +7,8 @@
 //! messages wait in a [`ReorderBuffer`] until the engine can no longer produce anything earlier, and the
 //! output is written in log-time order. A broken input (a corrupt chunk, a malformed cloud) stops the run with
 //! an error naming the topic, time or offset; what was written up to there is finished as a valid bag.
+//! Where the recording's `/tf` gives the sensor frame's pose at a sweep, it goes into the engine with the sweep
+//! (ego-motion from `/tf` instead of registration for windows whose four sweeps all have one).
 
 use std::time::{Duration, Instant};
 
@@ -17,7 +19,7 @@ use super::output_path::prepare_output;
 use super::reorder::{Pending, ReorderBuffer};
 use super::report::{median_ms, BagUpsampleReport, Progress};
 use super::trigger::trigger_stamps;
-use crate::bag::{cdr, BagMessage, BagReader, BagWriter};
+use crate::bag::{cdr, sensor_poses, BagMessage, BagReader, BagWriter};
 use crate::cloud::{decode, encode};
 use crate::model::ModelError;
 use crate::pipeline::{Output, OutputKind, Schedule, Upsampler};
@@ -88,6 +90,7 @@ pub fn upsample_bag(
         synthetic_stamps_ns: Vec::new(),
         last_read: None,
         sweeps_total: cloud_topic.message_count,
+        poses: None,
     };
     match run.copy_and_upsample(&reader, &mut progress) {
         Ok(()) => {
@@ -132,6 +135,8 @@ struct Run {
     /// Topic and log time of the last message read.
     last_read: Option<(String, u64)>,
     sweeps_total: u64,
+    /// The sensor's poses from the recording's `/tf` (read at the first sweep, once its frame is known).
+    poses: Option<Vec<(crate::cloud::Time, nalgebra::Isometry3<f64>)>>,
 }
 
 impl Run {
@@ -140,7 +145,7 @@ impl Run {
             let message = message?;
             self.last_read = Some((message.topic.to_string(), message.log_time_ns));
             if *message.topic == *self.cloud_topic {
-                self.push_sweep(&message)?;
+                self.push_sweep(reader, &message)?;
                 let stats = self.engine.stats();
                 progress(Progress {
                     sweeps_done: stats.sweeps_in,
@@ -159,7 +164,7 @@ impl Run {
     }
 
     /// Copies a sweep, and feeds it to the engine.
-    fn push_sweep(&mut self, message: &BagMessage) -> anyhow::Result<()> {
+    fn push_sweep(&mut self, reader: &BagReader, message: &BagMessage) -> anyhow::Result<()> {
         let (cloud, _report) = decode(&message.point_cloud2()?).map_err(|e| {
             anyhow::anyhow!(
                 "topic {}, message at {} ns: malformed PointCloud2: {e}",
@@ -170,6 +175,15 @@ impl Run {
         self.buffer.push(&message.topic, message.log_time_ns, message.data.clone());
         self.messages_copied += 1;
         let stamp = cloud.stamp.as_nanos();
+        // The sensor's pose from the recording's /tf, where it has one at this sweep (ego-motion from it).
+        if self.poses.is_none() {
+            self.poses = Some(sensor_poses(reader, &cloud.frame_id).context("reading /tf")?);
+        }
+        let poses = self.poses.as_deref().unwrap_or_default();
+        let at = poses.partition_point(|(t, _)| t.as_nanos() < stamp - 1_000_000);
+        if let Some((t, pose)) = poses.get(at).filter(|(t, _)| (t.as_nanos() - stamp).abs() <= 1_000_000) {
+            self.engine.accept_pose(*t, *pose);
+        }
         let before = self.engine.stats().clone();
         let outputs = self.engine.push_sweep(cloud);
         let after = self.engine.stats().clone();

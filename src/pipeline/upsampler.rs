@@ -20,6 +20,11 @@ use super::window::{Admission, Interval, SweepWindow};
 use crate::cloud::{Cloud, Time};
 use crate::model::{ModelError, SceneModel};
 
+/// Poses (`accept_pose`) kept for the windows to come.
+pub const KEPT_POSES: usize = 64;
+/// A pose counts as a sweep's when its stamp is this close (ns) to the sweep's.
+pub const POSE_STAMP_TOLERANCE_NS: i64 = 1_000_000;
+
 /// Is an output sweep real or synthesised?
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OutputKind {
@@ -78,6 +83,8 @@ pub struct Upsampler {
     originals: VecDeque<Cloud>,
     /// Trigger stamps not yet served, in increasing order.
     triggers: VecDeque<Time>,
+    /// Sensor poses in a fixed frame by stamp (`/tf`), newest last, at most [`KEPT_POSES`].
+    poses: VecDeque<(Time, nalgebra::Isometry3<f64>)>,
     /// Whether a window has been fitted since the last reset (the first one fills the leading intervals).
     started: bool,
     last_output: Option<Time>,
@@ -100,6 +107,7 @@ impl Upsampler {
             pending: None,
             originals: VecDeque::new(),
             triggers: VecDeque::new(),
+            poses: VecDeque::new(),
             started: false,
             last_output: None,
             stats: UpsamplerStats::default(),
@@ -182,6 +190,32 @@ impl Upsampler {
         out
     }
 
+    /// Records the sensor's pose in a fixed frame at `stamp` (from `/tf`). A window whose four sweeps all have a
+    /// pose within [`POSE_STAMP_TOLERANCE_NS`] of their stamps is fitted with those poses instead of registering
+    /// its sweeps (models that compensate ego-motion; others ignore them). At most [`KEPT_POSES`] are kept.
+    pub fn accept_pose(&mut self, stamp: Time, pose: nalgebra::Isometry3<f64>) {
+        self.poses.push_back((stamp, pose));
+        while self.poses.len() > KEPT_POSES {
+            self.poses.pop_front();
+        }
+    }
+
+    /// The recorded poses at the window's stamps, if every one has a pose.
+    fn window_poses(&self, window: &[Cloud]) -> Option<[nalgebra::Isometry3<f64>; crate::model::WINDOW_LEN]> {
+        if self.poses.is_empty() || window.len() != crate::model::WINDOW_LEN {
+            return None;
+        }
+        let find = |t: Time| {
+            self.poses
+                .iter()
+                .filter(|(s, _)| (s.as_nanos() - t.as_nanos()).abs() <= POSE_STAMP_TOLERANCE_NS)
+                .min_by_key(|(s, _)| (s.as_nanos() - t.as_nanos()).abs())
+                .map(|(_, p)| *p)
+        };
+        let found: Vec<_> = window.iter().filter_map(|c| find(c.stamp)).collect();
+        (found.len() == window.len()).then(|| std::array::from_fn(|i| found[i]))
+    }
+
     /// Queues a trigger stamp (trigger mode): a synthetic sweep at that stamp is produced by the job whose
     /// interval contains it.
     pub fn accept_trigger(&mut self, stamp: Time) {
@@ -199,6 +233,8 @@ impl Upsampler {
     pub fn run_pending(&mut self) -> Result<Vec<Output>, ModelError> {
         let Some(job) = self.pending.take() else { return Ok(Vec::new()) };
         let end = job.intervals.last().map(|iv| iv.1).expect("a job fills at least one interval");
+        let poses = self.window_poses(&job.window);
+        self.model.set_window_poses(poses);
         let report = match self.model.fit(&job.window) {
             Ok(report) => report,
             Err(e) => {

@@ -28,6 +28,8 @@ struct Step {
 /// The registration state carried from window to window.
 pub struct EgoMotion {
     config: IcpConfig,
+    /// Poses of the next window's sweeps in a fixed frame (`/tf`), used instead of registration once.
+    given: Option<[Isometry3<f64>; WINDOW_LEN]>,
     steps: VecDeque<Step>,
     target: Option<(Time, PointToPlaneIcp)>,
     /// Pairs registered since construction (a measure of the cache's work).
@@ -36,7 +38,7 @@ pub struct EgoMotion {
 
 impl EgoMotion {
     pub fn new(config: IcpConfig) -> Self {
-        Self { config, steps: VecDeque::new(), target: None, registrations: 0 }
+        Self { config, given: None, steps: VecDeque::new(), target: None, registrations: 0 }
     }
 
     /// Pairs registered so far (the others came from the cache).
@@ -46,6 +48,7 @@ impl EgoMotion {
 
     /// Forgets every kept step and target (the stream broke).
     pub fn reset(&mut self) {
+        self.given = None;
         self.steps.clear();
         self.target = None;
     }
@@ -54,8 +57,18 @@ impl EgoMotion {
         self.steps.iter().find(|s| s.from == from && s.to == to).map(|s| s.pose)
     }
 
+    /// Sets the sensor poses (in a fixed frame) of the next window's sweeps: that window's poses come from them,
+    /// not from registration.
+    pub fn set_given(&mut self, poses: Option<[Isometry3<f64>; WINDOW_LEN]>) {
+        self.given = poses;
+    }
+
     /// The pose of each sweep's sensor frame in the first sweep's frame.
     pub fn window_poses(&mut self, window: &[Cloud]) -> [Isometry3<f64>; WINDOW_LEN] {
+        if let Some(given) = self.given.take() {
+            let first = given[0].inverse();
+            return given.map(|pose| first * pose);
+        }
         let mut poses = [Isometry3::identity(); WINDOW_LEN];
         let mut guess = self.steps.back().map(|s| s.pose).unwrap_or_else(Isometry3::identity);
         for k in 1..WINDOW_LEN.min(window.len()) {
@@ -141,5 +154,22 @@ mod tests {
         assert_eq!(ego.registrations(), 8);
         let p = again[3] * Point3::origin();
         assert!((p.x - 0.9).abs() < 0.02, "{p:?}");
+    }
+
+    #[test]
+    fn given_poses_replace_registration_for_one_window() {
+        let sweeps: Vec<Cloud> = (0..5).map(sweep).collect();
+        let mut ego = EgoMotion::new(IcpConfig { voxel: 0.2, ..Default::default() });
+        // Poses in a fixed frame: the sensor 100 m along y, moving 0.5 m per sweep along x (not the truth).
+        let given = std::array::from_fn(|k| Isometry3::translation(0.5 * k as f64, 100.0, 0.0));
+        ego.set_given(Some(given));
+        let poses = ego.window_poses(&sweeps[0..4]);
+        assert_eq!(ego.registrations(), 0, "nothing registered");
+        for (k, pose) in poses.iter().enumerate() {
+            assert!((pose.translation.vector - Translation3::new(0.5 * k as f64, 0.0, 0.0).vector).norm() < 1e-9);
+        }
+        // Used once: the next window registers.
+        ego.window_poses(&sweeps[1..5]);
+        assert_eq!(ego.registrations(), 3);
     }
 }

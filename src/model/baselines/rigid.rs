@@ -117,6 +117,10 @@ impl SceneModel for RigidEgoMotion {
     fn reset(&mut self) {
         self.ego.reset();
     }
+
+    fn set_window_poses(&mut self, poses: Option<[Isometry3<f64>; WINDOW_LEN]>) {
+        self.ego.set_given(poses);
+    }
 }
 
 fn transform(motion: &Isometry3<f64>, p: &[f32; 3]) -> [f32; 3] {

@@ -657,6 +657,10 @@ impl SceneModel for NeuroGaussModel {
     fn reset(&mut self) {
         self.inner.reset();
     }
+
+    fn set_window_poses(&mut self, poses: Option<[nalgebra::Isometry3<f64>; crate::model::WINDOW_LEN]>) {
+        self.inner.set_window_poses(poses);
+    }
 }
 
 /// The learned model alone (no outlier post-step).
