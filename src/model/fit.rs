@@ -40,9 +40,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::Isometry3;
 
-use super::baselines::{interpolate, EgoMotion, IcpConfig};
+use super::baselines::{interpolate, transform_point, EgoMotion, IcpConfig};
 use super::blend::blend_towards;
 use super::flow::FlowNetwork;
 use super::losses::{LossConfig, WindowLosses};
@@ -253,11 +253,6 @@ pub struct LearnedModel<N: FlowNetwork> {
     fitted: Option<Fitted<N>>,
 }
 
-fn transform(pose: &Isometry3<f64>, p: &[f32; 3]) -> [f32; 3] {
-    let q = pose * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-    [q.x as f32, q.y as f32, q.z as f32]
-}
-
 impl<N: FlowNetwork> LearnedModel<N> {
     pub fn new(name: &'static str, config: FitConfig, make: impl Fn(u64) -> N + Send + 'static) -> Self {
         Self { name, config, make: Box::new(make), ego: EgoMotion::new(config.ego_motion.icp), fitted: None }
@@ -307,7 +302,7 @@ impl<N: FlowNetwork> LearnedModel<N> {
     fn to_sensor_frame(&self, mut xyz: Vec<[f32; 3]>, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
         if self.config.ego_motion.enabled {
             let to_sensor = self.to_sensor_at(stamp)?;
-            xyz.iter_mut().for_each(|p| *p = transform(&to_sensor, p));
+            xyz.iter_mut().for_each(|p| *p = transform_point(&to_sensor, p));
         }
         Ok(xyz)
     }
@@ -357,7 +352,8 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         let tau = times.frame_times().map(|t| t as f32);
         let (poses, common) = if self.config.ego_motion.enabled {
             let poses = self.ego.window_poses(window);
-            let common = window.iter().zip(&poses).map(|(c, pose)| c.xyz.iter().map(|p| transform(pose, p)).collect());
+            let common =
+                window.iter().zip(&poses).map(|(c, pose)| c.xyz.iter().map(|p| transform_point(pose, p)).collect());
             (poses, common.collect())
         } else {
             ([Isometry3::identity(); 4], window.iter().map(|c| c.xyz.clone()).collect::<Vec<_>>())
@@ -454,8 +450,8 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                         &near.xyz,
                         tree,
                         raw,
-                        |p| transform(&to_other, p),
-                        |p| transform(&from_other, p),
+                        |p| transform_point(&to_other, p),
+                        |p| transform_point(&from_other, p),
                         weight as f32,
                         radius,
                     );

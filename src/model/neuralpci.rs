@@ -88,7 +88,7 @@ mod tests {
     use crate::cloud::Cloud;
     use crate::metrics::chamfer;
     use crate::model::fit::Assembly;
-    use crate::model::test_scenes::{accelerating_blob, assert_learns_a_translation};
+    use crate::model::test_scenes::{accelerating_blob, assert_learns_a_translation, room_sweep};
     use crate::model::SceneModel;
 
     /// A small blob translating at constant velocity: a fitted field must beat copy-nearest at the midpoint.
@@ -145,23 +145,6 @@ mod tests {
         warm.fit(&first).unwrap();
         warm.reset();
         assert_eq!(curve(&mut warm), fresh);
-    }
-
-    /// A box room seen from a sensor moving 0.3 m per sweep along x (every point static).
-    fn room_sweep(k: i64) -> Cloud {
-        let mut pts = Vec::new();
-        for a in 0..60 {
-            for b in 0..30 {
-                let (u, v) = (a as f32 * 0.3 - 9.0, b as f32 * 0.3);
-                pts.push([u, v - 5.0, -1.5]);
-                pts.push([u, 8.0, v * 0.3 - 1.5]);
-                pts.push([12.0, u * 0.5, v * 0.3 - 1.5]);
-                pts.push([u, -6.0 + v * 0.05, v * 0.3 - 1.5]);
-            }
-        }
-        let shift = 0.3 * k as f32;
-        let xyz = pts.into_iter().map(|p| [p[0] - shift, p[1], p[2]]).collect();
-        Cloud::from_xyz("l", crate::cloud::Time::from_nanos(k * 100_000_000), xyz)
     }
 
     /// Ego-motion first: in a static world every residual is under the gate, so the prediction is the nearer

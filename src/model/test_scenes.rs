@@ -16,6 +16,24 @@ pub fn blob(n: usize, shift: f32) -> Vec<[f32; 3]> {
         .collect()
 }
 
+/// Sweep `k` of a static box room (floor and three walls, 0.25 m grid) seen from a sensor that moves 0.3 m per
+/// 0.1 s along x: the room's points sit 0.3·k further back.
+pub fn room_sweep(k: i64) -> Cloud {
+    let mut pts = Vec::new();
+    for a in 0..80 {
+        for b in 0..40 {
+            let (u, v) = (a as f32 * 0.25 - 10.0, b as f32 * 0.25);
+            pts.push([u, v - 5.0, -1.5]);
+            pts.push([u, 8.0, v * 0.3 - 1.5]);
+            pts.push([12.0, u * 0.5, v * 0.3 - 1.5]);
+            pts.push([u, -6.0 + v * 0.05, v * 0.3 - 1.5]);
+        }
+    }
+    let shift = 0.3 * k as f32;
+    let xyz = pts.into_iter().map(|p| [p[0] - shift, p[1], p[2]]).collect();
+    Cloud::from_xyz("l", Time::from_nanos(k * 100_000_000), xyz)
+}
+
 /// Sweep `k` of a 300-point blob moving 0.3 along x per 0.1 s.
 pub fn translating_blob(k: i64) -> Cloud {
     Cloud::from_xyz("o", Time::from_nanos(k * 100_000_000), blob(300, 0.3 * k as f32))

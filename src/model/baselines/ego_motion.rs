@@ -112,22 +112,7 @@ mod tests {
     use super::*;
     use nalgebra::{Point3, Translation3};
 
-    /// A box room seen from a sensor moving 0.3 m per sweep along x.
-    fn sweep(i: i64) -> Cloud {
-        let mut pts = Vec::new();
-        for a in 0..80 {
-            for b in 0..40 {
-                let (u, v) = (a as f32 * 0.25 - 10.0, b as f32 * 0.25);
-                pts.push([u, v - 5.0, -1.5]);
-                pts.push([u, 8.0, v * 0.3 - 1.5]);
-                pts.push([12.0, u * 0.5, v * 0.3 - 1.5]);
-                pts.push([u, -6.0 + v * 0.05, v * 0.3 - 1.5]);
-            }
-        }
-        let shift = 0.3 * i as f32;
-        let xyz = pts.into_iter().map(|p| [p[0] - shift, p[1], p[2]]).collect();
-        Cloud::from_xyz("l", Time::from_nanos(i * 100_000_000), xyz)
-    }
+    use crate::model::test_scenes::room_sweep as sweep;
 
     #[test]
     fn a_sliding_window_registers_only_its_newest_pair() {

@@ -11,4 +11,4 @@ pub use ego_motion::EgoMotion;
 pub use icp::{IcpConfig, PointToPlaneIcp};
 pub use nearest::NearestSweep;
 pub use rigid::{RigidConfig, RigidEgoMotion};
-pub use se3::{interpolate, se3_exp, se3_log};
+pub use se3::{interpolate, se3_exp, se3_log, transform_point};

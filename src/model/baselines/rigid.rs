@@ -9,11 +9,11 @@
 
 use std::time::Instant;
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::Isometry3;
 
 use super::ego_motion::EgoMotion;
 use super::icp::IcpConfig;
-use super::se3::interpolate;
+use super::se3::{interpolate, transform_point};
 use crate::cloud::{Cloud, Time};
 use crate::metrics::NearestNeighbors;
 use crate::model::blend::{blend_towards, BlendConfig};
@@ -83,7 +83,7 @@ impl SceneModel for RigidEgoMotion {
         // The nearer end of the interval is moved; the other one is blended in.
         let (k, other, weight) = if s <= 0.5 { (a, a + 1, s) } else { (a + 1, a, 1.0 - s) };
         let motion = pose_at_t.inverse() * fitted.poses[k];
-        let moved: Vec<[f32; 3]> = fitted.sweeps[k].xyz.iter().map(|p| transform(&motion, p)).collect();
+        let moved: Vec<[f32; 3]> = fitted.sweeps[k].xyz.iter().map(|p| transform_point(&motion, p)).collect();
         // Rendering first: the sensor's own rays (the nearer sweep's directions in its frame) from the pose at
         // t, each given the range where it meets the moved sweep; then the blend, on the rendered points.
         let (kept, moved) = if self.config.render.enabled {
@@ -102,8 +102,8 @@ impl SceneModel for RigidEgoMotion {
                 &moved,
                 tree,
                 &fitted.sweeps[other].xyz,
-                |p| transform(&other_inverse, p),
-                |p| transform(&other_motion, p),
+                |p| transform_point(&other_inverse, p),
+                |p| transform_point(&other_motion, p),
                 weight as f32,
                 blend.radius,
             )
@@ -121,9 +121,4 @@ impl SceneModel for RigidEgoMotion {
     fn set_window_poses(&mut self, poses: Option<[Isometry3<f64>; WINDOW_LEN]>) {
         self.ego.set_given(poses);
     }
-}
-
-fn transform(motion: &Isometry3<f64>, p: &[f32; 3]) -> [f32; 3] {
-    let q = motion * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-    [q.x as f32, q.y as f32, q.z as f32]
 }

@@ -37,6 +37,12 @@ pub fn se3_log(pose: &Isometry3<f64>) -> Vector6<f64> {
     Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z)
 }
 
+/// `pose` applied to an f32 point (computed in f64).
+pub fn transform_point(pose: &Isometry3<f64>, p: &[f32; 3]) -> [f32; 3] {
+    let q = pose * nalgebra::Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+    [q.x as f32, q.y as f32, q.z as f32]
+}
+
 /// The pose a fraction `s` of the way from `a` to `b` along the SE(3) geodesic (`s` = 0 gives `a`, 1 gives `b`).
 pub fn interpolate(a: &Isometry3<f64>, b: &Isometry3<f64>, s: f64) -> Isometry3<f64> {
     let delta = a.inverse() * b;
