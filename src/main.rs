@@ -99,6 +99,22 @@ fn progress_bar(len: u64, what: &str) -> ProgressBar {
     bar
 }
 
+/// A `progress(done, total)` callback that moves `bar`.
+fn advance(bar: &ProgressBar) -> impl FnMut(usize, usize) + '_ {
+    |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    }
+}
+
+/// Writes `report` as pretty JSON to `path`, if one is given.
+fn write_json(path: Option<&std::path::Path>, report: &impl serde::Serialize) -> anyhow::Result<()> {
+    if let Some(path) = path {
+        std::fs::write(path, serde_json::to_string_pretty(report)? + "\n")?;
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Info { path, json } => {
@@ -140,15 +156,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if let Some(dir) = &save_sweeps {
                 std::fs::create_dir_all(dir)?;
             }
-            let report = eval::replay(&sequence, engine, &options, &poses, save_sweeps.as_deref(), |done, total| {
-                bar.set_length(total as u64);
-                bar.set_position(done as u64);
-            })?;
+            let report = eval::replay(&sequence, engine, &options, &poses, save_sweeps.as_deref(), advance(&bar))?;
             bar.finish_and_clear();
             print!("{}", report.table());
-            if let Some(path) = json {
-                std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
-            }
+            write_json(json.as_deref(), &report)?;
         }
         Command::Eval { protocol, .. } if protocol == "replay" => {
             anyhow::bail!("--protocol replay needs --bag and --topic (a DHB sequence has no sweeps to withhold)")
@@ -167,15 +178,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let options = EvalOptions { skip: skip_windows, windows, points: (points > 0).then_some(points), seed };
             let mut model = settings.build(model);
             let bar = progress_bar(0, &format!("eval {}", model.name()));
-            let report = eval::evaluate(&sequence, model.as_mut(), &options, |done, total| {
-                bar.set_length(total as u64);
-                bar.set_position(done as u64);
-            })?;
+            let report = eval::evaluate(&sequence, model.as_mut(), &options, advance(&bar))?;
             bar.finish_and_clear();
             print!("{}", report.table());
-            if let Some(path) = json {
-                std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
-            }
+            write_json(json.as_deref(), &report)?;
         }
     }
     Ok(())
