@@ -88,7 +88,7 @@ pub struct ReplayReport {
 }
 
 /// Runs the replay protocol over `sequence` with the engine configured by `engine` (its schedule is replaced by
-/// the factor-K one). `poses` are the sensor's poses from the recording's `/tf` (empty: ego-motion by
+/// the factor-K one). `poses` are the sensor's poses from the recording's `/tf`, in stamp order (empty: ego-motion by
 /// registration); each input sweep's pose goes into the engine with it. `progress(done, total)` is called after
 /// every input sweep.
 pub fn replay(
@@ -122,10 +122,8 @@ pub fn replay(
     let mut fitted = 0;
     let mut posed = 0;
     for (done, &i) in inputs.iter().enumerate() {
-        let stamp = frames[i].stamp.as_nanos();
-        let near = poses.iter().filter(|(t, _)| (t.as_nanos() - stamp).abs() <= 1_000_000);
-        if let Some((t, pose)) = near.min_by_key(|(t, _)| (t.as_nanos() - stamp).abs()) {
-            upsampler.accept_pose(*t, *pose);
+        if let Some((t, pose)) = crate::bag::pose_near(poses, frames[i].stamp) {
+            upsampler.accept_pose(t, pose);
             posed += 1;
         }
         let outputs = upsampler.push_sweep(frames[i].clone())?;

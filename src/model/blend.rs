@@ -62,6 +62,29 @@ pub fn blend_towards(
         .collect()
 }
 
+/// [`blend_towards`] for an `other` sweep kept in its own sensor frame, with `other_tree` built from it as it is:
+/// `other_to_near` (a registered pose) maps its points into the frame the `near` points are in.
+pub fn blend_towards_registered(
+    near: &[[f32; 3]],
+    other_tree: &NearestNeighbors,
+    other: &[[f32; 3]],
+    other_to_near: &nalgebra::Isometry3<f64>,
+    weight: f32,
+    radius: f32,
+) -> Vec<[f32; 3]> {
+    use crate::model::baselines::transform_point;
+    let near_to_other = other_to_near.inverse();
+    blend_towards(
+        near,
+        other_tree,
+        other,
+        |p| transform_point(&near_to_other, p),
+        |p| transform_point(other_to_near, p),
+        weight,
+        radius,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -43,7 +43,7 @@ use serde::{Deserialize, Serialize};
 use nalgebra::Isometry3;
 
 use super::baselines::{interpolate, transform_point, EgoMotion, IcpConfig};
-use super::blend::blend_towards;
+use super::blend::{blend_towards, blend_towards_registered};
 use super::flow::FlowNetwork;
 use super::losses::{LossConfig, WindowLosses};
 use super::moving_points::{moving_points, MovingPointsConfig};
@@ -291,10 +291,7 @@ impl<N: FlowNetwork> LearnedModel<N> {
     /// the frames around it; the identity without ego-motion).
     fn to_sensor_at(&self, stamp: Time) -> Result<Isometry3<f64>, ModelError> {
         let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
-        let tau = fitted.times.normalised(stamp);
-        let frame_times = fitted.times.frame_times();
-        let a = (0..3).rfind(|&i| frame_times[i] <= tau).unwrap_or(0);
-        let s = ((tau - frame_times[a]) / (frame_times[a + 1] - frame_times[a])).clamp(0.0, 1.0);
+        let (a, s) = fitted.times.bracket(stamp);
         Ok(interpolate(&fitted.poses[a], &fitted.poses[a + 1], s).inverse())
     }
 
@@ -386,16 +383,12 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         } else {
             fit_network_with(&mut network, &mut optimizer, &frames, &tau, &self.config)
         };
-        let moving =
-            moving.map(
-                |m| {
-                    if too_few {
-                        m.masks.iter().map(|mask| vec![false; mask.len()]).collect()
-                    } else {
-                        m.masks
-                    }
-                },
-            );
+        let moving = moving.map(|mut m| {
+            if too_few {
+                m.masks.iter_mut().for_each(|mask| mask.fill(false));
+            }
+            m.masks
+        });
         // The fit's wall time includes the registration.
         report.wall = start.elapsed();
         self.fitted = Some(Fitted {
@@ -420,7 +413,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         let tau = fitted.times.normalised(stamp);
         // The frames around t: the middle two for the papers' targets (and `middle` mode), the last two in
         // `latest` mode. The nearer one is warped; `blended` blends it towards the other.
-        let a = (0..3).rfind(|&i| frame_times[i] <= tau).unwrap_or(0);
+        let (a, _) = fitted.times.bracket(stamp);
         let (nearer, other) = if tau - frame_times[a] <= frame_times[a + 1] - tau { (a, a + 1) } else { (a + 1, a) };
         match self.config.assembly {
             Assembly::Nearest => self.warp(nearer, stamp),
@@ -442,22 +435,13 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                     let to_sensor = self.to_sensor_at(stamp)?;
                     let radius = self.config.blend_radius;
                     let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
-                    let from_other = to_sensor * fitted.poses[other];
-                    let to_other = from_other.inverse();
+                    let other_to_sensor = to_sensor * fitted.poses[other];
                     let raw = &fitted.sweeps[other].xyz;
                     let tree = fitted.trees[other].get_or_insert_with(|| crate::metrics::NearestNeighbors::new(raw));
-                    near.xyz = blend_towards(
-                        &near.xyz,
-                        tree,
-                        raw,
-                        |p| transform_point(&to_other, p),
-                        |p| transform_point(&from_other, p),
-                        weight as f32,
-                        radius,
-                    );
+                    near.xyz = blend_towards_registered(&near.xyz, tree, raw, &other_to_sensor, weight as f32, radius);
                 } else if weight > 0.0 {
+                    // Without ego-motion the sweeps share the frame the network warps in.
                     let far = self.warped_points(other, stamp)?;
-                    let far = self.to_sensor_frame(far, stamp)?;
                     let tree = crate::metrics::NearestNeighbors::new(&far);
                     let same = |p: &[f32; 3]| *p;
                     near.xyz =

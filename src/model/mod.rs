@@ -117,6 +117,15 @@ impl WindowTimes {
         (stamp.as_nanos() - t0) as f64 / span
     }
 
+    /// The interval of the window holding `stamp`: the index `a` of its first sweep and the fraction
+    /// `s` ∈ [0, 1] of the way from sweep `a` to sweep `a + 1`.
+    pub fn bracket(&self, stamp: Time) -> (usize, f64) {
+        let tau = self.normalised(stamp);
+        let frame_times = self.frame_times();
+        let a = (0..WINDOW_LEN - 1).rfind(|&i| frame_times[i] <= tau).unwrap_or(0);
+        (a, ((tau - frame_times[a]) / (frame_times[a + 1] - frame_times[a])).clamp(0.0, 1.0))
+    }
+
     /// τ of each sweep of the window.
     pub fn frame_times(&self) -> [f64; WINDOW_LEN] {
         std::array::from_fn(|i| self.normalised(self.stamps[i]))

@@ -19,7 +19,7 @@ use super::output_path::prepare_output;
 use super::reorder::{Pending, ReorderBuffer};
 use super::report::{median_ms, BagUpsampleReport, Progress};
 use super::trigger::trigger_stamps;
-use crate::bag::{cdr, sensor_poses, BagMessage, BagReader, BagWriter};
+use crate::bag::{cdr, pose_near, sensor_poses, BagMessage, BagReader, BagWriter};
 use crate::cloud::{decode, encode};
 use crate::model::ModelError;
 use crate::pipeline::{Output, OutputKind, Schedule, Upsampler};
@@ -179,10 +179,8 @@ impl Run {
         if self.poses.is_none() {
             self.poses = Some(sensor_poses(reader, &cloud.frame_id).context("reading /tf")?);
         }
-        let poses = self.poses.as_deref().unwrap_or_default();
-        let at = poses.partition_point(|(t, _)| t.as_nanos() < stamp - 1_000_000);
-        if let Some((t, pose)) = poses.get(at).filter(|(t, _)| (t.as_nanos() - stamp).abs() <= 1_000_000) {
-            self.engine.accept_pose(*t, *pose);
+        if let Some((t, pose)) = pose_near(self.poses.as_deref().unwrap_or_default(), cloud.stamp) {
+            self.engine.accept_pose(t, pose);
         }
         let before = self.engine.stats().clone();
         let outputs = self.engine.push_sweep(cloud);

@@ -16,7 +16,7 @@ use super::icp::IcpConfig;
 use super::se3::{interpolate, transform_point};
 use crate::cloud::{Cloud, Time};
 use crate::metrics::NearestNeighbors;
-use crate::model::blend::{blend_towards, BlendConfig};
+use crate::model::blend::{blend_towards_registered, BlendConfig};
 use crate::model::output::{moved_subset, moved_sweep};
 use crate::model::render::{render, RenderConfig};
 use crate::model::{check_window, FitReport, ModelError, SceneModel, WindowTimes, WINDOW_LEN};
@@ -75,10 +75,7 @@ impl SceneModel for RigidEgoMotion {
         let blend = self.config.blend;
         let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         fitted.times.check_inside(stamp)?;
-        let tau = fitted.times.normalised(stamp);
-        let frame_times = fitted.times.frame_times();
-        let a = (0..WINDOW_LEN - 1).rfind(|&i| frame_times[i] <= tau).unwrap_or(0);
-        let s = ((tau - frame_times[a]) / (frame_times[a + 1] - frame_times[a])).clamp(0.0, 1.0);
+        let (a, s) = fitted.times.bracket(stamp);
         let pose_at_t = interpolate(&fitted.poses[a], &fitted.poses[a + 1], s);
         // The nearer end of the interval is moved; the other one is blended in.
         let (k, other, weight) = if s <= 0.5 { (a, a + 1, s) } else { (a + 1, a, 1.0 - s) };
@@ -96,14 +93,12 @@ impl SceneModel for RigidEgoMotion {
             moved
         } else {
             let other_motion = pose_at_t.inverse() * fitted.poses[other];
-            let other_inverse = other_motion.inverse();
             let tree = fitted.trees[other].get_or_insert_with(|| NearestNeighbors::new(&fitted.sweeps[other].xyz));
-            blend_towards(
+            blend_towards_registered(
                 &moved,
                 tree,
                 &fitted.sweeps[other].xyz,
-                |p| transform_point(&other_inverse, p),
-                |p| transform_point(&other_motion, p),
+                &other_motion,
                 weight as f32,
                 blend.radius,
             )
