@@ -58,6 +58,22 @@
           enabled: true
           # Largest distance (m) to the other sweep's point that is still the same surface.
           radius: 2.0
+        ground_rays:
+          # Last, the ground (src/model/ground_rays.rs): each ground point of the synthetic sweep re-cast along
+          # its own ray onto the ground the two sweeps of the interval show at t, so the ground rings sit where
+          # the sensor draws them at t. Replay ×2, rigid: KITTI-360 CD 0.0653 → 0.0580, F 0.808 → 0.852;
+          # PandaSet (deskewed clouds: too few rays pass the incidence gate) 0.0779 / 0.902 unchanged.
+          enabled: true
+          # Ground grid cell (m); each cell's plane is fitted over its 3 × 3 block.
+          cell: 0.5
+          # A point within this height (m) of its cell's plane is on the ground.
+          band: 0.15
+          # Largest RMS residual (m) of a plane that is still ground.
+          max_residual: 0.05
+          # Smallest sine of the ray–ground angle (at grazing incidence a cm of plane error is metres of range).
+          min_incidence: 0.1
+          # Farthest (m) a re-cast point may land from where ego-motion put it.
+          max_shift: 2.0
         render:
           # Scan-pattern rendering (src/model/render.rs): the nearer sweep's own rays from the pose at t, each
           # given the range where it meets the moved sweep. Off: on the replay protocol it loses on PandaSet
@@ -76,3 +92,6 @@
     queue_depth: 8
     # Period of /diagnostics (s, node clock).
     diagnostics_period_s: 1.0
+    # Fixed frame (e.g. odom) in which /tf and /tf_static give the sensor frame's pose (the clouds' frame_id,
+    # through any chain of transforms): ego-motion from odometry instead of registering the sweeps. "": register.
+    odom_frame: ""

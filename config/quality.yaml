@@ -75,6 +75,12 @@
               enabled: true
               # Distance (m) to the neighbouring sweeps beyond which a voxel moved.
               threshold: 2.0
+            # The ground points of the blended sweep re-cast along their own rays (src/model/ground_rays.rs).
+            ground_rays:
+              # Re-cast the ground.
+              enabled: true
+              # Ground grid cell (m); each cell's plane is fitted over its 3 × 3 block.
+              cell: 0.5
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # points_in history depth (best effort, keep last).
@@ -87,3 +93,6 @@
     queue_depth: 8
     # Period of /diagnostics (s, node clock).
     diagnostics_period_s: 1.0
+    # Fixed frame (e.g. odom) in which /tf and /tf_static give the sensor frame's pose (the clouds' frame_id,
+    # through any chain of transforms): ego-motion from odometry instead of registering the sweeps. "": register.
+    odom_frame: ""

@@ -53,6 +53,22 @@
           enabled: true
           # Largest distance (m) to the other sweep's point that is still the same surface.
           radius: 2.0
+        ground_rays:
+          # Last, the ground (src/model/ground_rays.rs): each ground point of the synthetic sweep re-cast along
+          # its own ray onto the ground the two sweeps of the interval show at t, so the ground rings sit where
+          # the sensor draws them at t. Replay ×2, rigid: KITTI-360 CD 0.0653 → 0.0580, F 0.808 → 0.852;
+          # PandaSet (deskewed clouds: too few rays pass the incidence gate) 0.0779 / 0.902 unchanged.
+          enabled: true
+          # Ground grid cell (m); each cell's plane is fitted over its 3 × 3 block.
+          cell: 0.5
+          # A point within this height (m) of its cell's plane is on the ground.
+          band: 0.15
+          # Largest RMS residual (m) of a plane that is still ground.
+          max_residual: 0.05
+          # Smallest sine of the ray–ground angle (at grazing incidence a cm of plane error is metres of range).
+          min_incidence: 0.1
+          # Farthest (m) a re-cast point may land from where ego-motion put it.
+          max_shift: 2.0
         render:
           # Scan-pattern rendering (src/model/render.rs): the nearer sweep's own rays from the pose at t, each
           # given the range where it meets the moved sweep. Off: on the replay protocol it loses on PandaSet
@@ -88,7 +104,8 @@
           fit_points: 1024
           # The nearer sweep warped to t and blended towards the other sweep of the interval as registered
           # (ego-motion first: through that sweep's own k-d tree, no second prediction). Replay PandaSet ×2:
-          # CD 0.0728 / F 0.901 / above ground 0.0738 against 0.0811 / 0.881 / 0.0793 with `nearest`; `bench`
+          # CD 0.0745 / F 0.902 / above ground 0.0758 (0.0728 before the midpoint tie rule) against 0.0811 / 0.881 /
+          # 0.0793 with `nearest`; `bench`
           # fit 58.0 ms + prediction 40.9 ms per window, 0 of 37 windows skipped at 10 Hz.
           assembly: blended
           # One network evaluation per voxel of this edge (m) at full resolution.
@@ -117,6 +134,21 @@
               threshold: 2.0
               # ... or this share of its range, whichever is larger (the sparse far field).
               range_share: 0.02
+            # The ground points of the blended sweep re-cast along their own rays (src/model/ground_rays.rs).
+            # Replay ×2: KITTI-360 CD 0.0658 → 0.0585, F 0.808 → 0.852; PandaSet unchanged (0.0728 / 0.902).
+            ground_rays:
+              # Re-cast the ground.
+              enabled: true
+              # Ground grid cell (m); each cell's plane is fitted over its 3 × 3 block.
+              cell: 0.5
+              # A point within this height (m) of its cell's plane is on the ground.
+              band: 0.15
+              # Largest RMS residual (m) of a plane that is still ground.
+              max_residual: 0.05
+              # Smallest sine of the ray–ground angle.
+              min_incidence: 0.1
+              # Farthest (m) a re-cast point may land from where ego-motion put it.
+              max_shift: 2.0
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # points_in history depth (best effort, keep last): shallow, the newest sweep matters.
@@ -131,3 +163,6 @@
     queue_depth: 4
     # Period of /diagnostics (s, node clock).
     diagnostics_period_s: 1.0
+    # Fixed frame (e.g. odom) in which /tf and /tf_static give the sensor frame's pose (the clouds' frame_id,
+    # through any chain of transforms): ego-motion from odometry instead of registering the sweeps. "": register.
+    odom_frame: ""

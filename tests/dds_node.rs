@@ -642,3 +642,158 @@ fn dds_cyclone_peer_drives_a_namespaced_node_on_sim_time() {
         "rosout: {rosout:?}"
     );
 }
+
+/// A float32 `[N, 3]` `.npy` (as `eval --save-sweeps` writes them).
+fn read_npy_xyz(path: &Path) -> Vec<[f32; 3]> {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[..6], b"\x93NUMPY");
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
+    assert!(header.contains("'<f4'") && header.contains("False"), "{header}");
+    bytes[10 + header_len..]
+        .chunks_exact(12)
+        .map(|c| std::array::from_fn(|k| f32::from_le_bytes(c[4 * k..4 * k + 4].try_into().unwrap())))
+        .collect()
+}
+
+/// Issue #11: the node takes the sensor's pose from `/tf` (`odom_frame`) and publishes the very sweeps the replay
+/// protocol scores. The PandaSet bag thinned to 5 Hz is played with its `/tf` (world → pandar64 at every sweep)
+/// into the node with `config/default.yaml`; `eval --protocol replay --factor 2` runs the same engine over the
+/// 10 Hz bag and saves the sweeps it scores. Every synthetic sweep the Cyclone subscriber receives must be the
+/// replay's sweep at that stamp, point for point, every window must have been fitted with the `/tf` poses, and
+/// the received sweeps, scored against the withheld real ones, must give the replay's per-interval Chamfer.
+#[test]
+fn dds_node_with_tf_poses_publishes_the_replay_sweeps() {
+    if !in_private_netns("dds_node_with_tf_poses_publishes_the_replay_sweeps") {
+        return;
+    }
+    assert_eq!(interfaces(), ["lo"], "only loopback");
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
+    let source_path = common::data("pandaset-002");
+    let source = BagReader::open(&source_path).unwrap();
+    let all: Vec<PointCloud2> =
+        source.messages(&[TOPIC]).unwrap().map(|m| m.unwrap().point_cloud2().unwrap()).collect();
+    let bag5 = dir.join("pandaset-5hz-tf");
+    let mut writer = BagWriter::create(&bag5, Storage::Mcap).unwrap();
+    writer.add_topic_like(source.topic(TOPIC).unwrap()).unwrap();
+    writer.add_topic_like(source.topic("/tf").unwrap()).unwrap();
+    for (i, m) in source.messages(&[TOPIC]).unwrap().enumerate() {
+        let m = m.unwrap();
+        if i % 2 == 0 {
+            writer.write(TOPIC, m.log_time_ns, &m.data).unwrap();
+        }
+    }
+    for m in source.messages(&["/tf"]).unwrap() {
+        let m = m.unwrap();
+        writer.write("/tf", m.log_time_ns, &m.data).unwrap();
+    }
+    writer.finish().unwrap();
+    let input_stamps: Vec<i64> = all.iter().step_by(2).map(|m| m.header.stamp.as_nanos()).collect();
+
+    // The replay protocol's sweeps.
+    let replay_dir = dir.join("replay");
+    let replay_json = dir.join("replay.json");
+    let eval = Command::new(BIN)
+        .args(["eval", "--bag", source_path.to_str().unwrap(), "--topic", TOPIC, "--protocol", "replay"])
+        .args(["--factor", "2", "--config", "config/default.yaml"])
+        .args(["--save-sweeps", replay_dir.to_str().unwrap(), "--json", replay_json.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(eval.status.success(), "eval: {}", String::from_utf8_lossy(&eval.stderr));
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(&replay_json).unwrap()).unwrap();
+    assert!(report["input_poses"].as_u64().unwrap() > 0, "the replay used the bag's /tf");
+
+    let save = dir.join("received");
+    std::fs::create_dir(&save).unwrap();
+    let mut listener = Proc::spawn(
+        "listener",
+        &mut python_peer(&[
+            "listen",
+            "--clouds",
+            "/points_out",
+            "--save-dir",
+            save.to_str().unwrap(),
+            "--duration",
+            "60",
+            "--idle",
+            "3",
+        ]),
+        dir,
+    );
+    let out = wait_ready(&mut listener);
+    let params = std::fs::canonicalize("config/default.yaml").unwrap();
+    let mut node = Proc::spawn(
+        "node",
+        Command::new(BIN).args([
+            "node",
+            "--ros-args",
+            "--params-file",
+            params.to_str().unwrap(),
+            "-r",
+            &format!("points_in:={TOPIC}"),
+            "-p",
+            "odom_frame:=world",
+            "-p",
+            "publish_originals:=false",
+            "-p",
+            "use_sim_time:=true",
+        ]),
+        dir,
+    );
+    let mut play = Proc::spawn(
+        "play",
+        Command::new(BIN).args([
+            "play",
+            bag5.to_str().unwrap(),
+            "--topics",
+            TOPIC,
+            "/tf",
+            "--clock",
+            "--delay",
+            "5",
+            "--rate",
+            &PANDASET_PLAY_RATE.to_string(),
+        ]),
+        dir,
+    );
+    let played = play.wait_timeout(Duration::from_secs(30)).expect("play finishes");
+    assert!(played.success(), "play failed:\n{}", play.log());
+    let result = read_json(out, &listener);
+    let (status, _) = node.stop("-INT");
+    assert!(status.success(), "node exit {status}:\n{}", node.log());
+    let summary = shutdown_summary(&node);
+    eprintln!("{summary}");
+    let count = |key: &str| summary_count(&summary, key);
+    assert!(count("windows_fitted") > 0, "{summary}");
+    assert_eq!(count("windows_with_tf_poses"), count("windows_fitted"), "every window fitted with the /tf poses");
+
+    let received = result["clouds"]["/points_out"].as_array().unwrap();
+    let fillable = input_stamps.len() - 3;
+    assert_eq!(received.len() + count("windows_skipped"), fillable, "every interval filled or counted as skipped");
+    assert!(received.len() * 10 >= fillable * 6, "{} of {fillable} intervals", received.len());
+    let per_interval = report["per_interval"].as_array().unwrap();
+    for s in received {
+        let t = stamp_of(s);
+        let scored = per_interval
+            .iter()
+            .find(|p| (p["stamp_ns"].as_i64().unwrap() - t).abs() < 1_000_000)
+            .unwrap_or_else(|| panic!("the replay scored no sweep at {t}"));
+        let index = scored["truth_index"].as_u64().unwrap();
+        let replayed = read_npy_xyz(&replay_dir.join(format!("synthetic_{index}.npy")));
+        let (_, cloud) = received_cloud(s);
+        assert_eq!(cloud.len(), replayed.len(), "sweep {index}: point count");
+        let worst = cloud
+            .xyz
+            .iter()
+            .zip(&replayed)
+            .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max))
+            .fold(0.0f32, f32::max);
+        assert!(worst < 1e-4, "sweep {index}: the node's sweep differs from the replay's by {worst} m");
+        // Scored as the replay scores it: the same Chamfer against the withheld real sweep.
+        let truth = decode(&all[index as usize]).unwrap().0;
+        let cd = chamfer(&cloud.xyz, &truth.xyz) as f64;
+        let theirs = scored["cd"].as_f64().unwrap();
+        assert!((cd - theirs).abs() <= 1e-3 * theirs, "sweep {index}: CD {cd} against the replay's {theirs}");
+    }
+}

@@ -103,3 +103,46 @@ fn replay_scores_agree_with_scipy() {
     assert!((report["cd_mean"].as_f64().unwrap() - mean("cd")).abs() < 1e-12);
     assert!((report["f10_mean"].as_f64().unwrap() - mean("f10")).abs() < 1e-12);
 }
+
+/// The ground re-cast (`src/model/ground_rays.rs`) on a raw scan: KITTI-360's Velodyne sweeps, every other one
+/// withheld, rigid ego-motion from registration. Putting the ground points back on the rings the sensor draws at
+/// t must raise the F-score in every interval and clearly on average, and lower the mean Chamfer distance (first
+/// 12 intervals: F 0.803 → 0.842, CD 0.0721 → 0.0678; all 24: F 0.814 → 0.852, CD 0.0597 → 0.0556, README).
+#[test]
+fn ground_rays_put_kitti_ground_rings_where_the_sensor_draws_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::data("kitti360-3000");
+    let config = std::fs::read_to_string("config/default.yaml").unwrap();
+    let marker = "        ground_rays:\n";
+    assert!(config.contains(marker), "default.yaml has a ground_rays section");
+    let off = dir.path().join("off.yaml");
+    let section = config.find(marker).unwrap();
+    let enabled = section + config[section..].find("enabled: true").unwrap();
+    std::fs::write(&off, format!("{}enabled: false{}", &config[..enabled], &config[enabled + 13..])).unwrap();
+    let run = |config: &str, name: &str| -> serde_json::Value {
+        let json = dir.path().join(name);
+        let output = Command::new(env!("CARGO_BIN_EXE_lidar_upsampler"))
+            .args(["eval", "--bag", bag.to_str().unwrap(), "--topic", "/velodyne_points", "--protocol", "replay"])
+            .args(["--factor", "2", "--config", config, "--intervals", "12", "--json", json.to_str().unwrap()])
+            .output()
+            .expect("the binary runs");
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
+    };
+    let (with, without) = (run("config/default.yaml", "on.json"), run(off.to_str().unwrap(), "off.json"));
+    let (on, off) = (with["per_interval"].as_array().unwrap(), without["per_interval"].as_array().unwrap());
+    assert_eq!(on.len(), 12);
+    for (a, b) in on.iter().zip(off) {
+        let (f_on, f_off) = (a["f10"].as_f64().unwrap(), b["f10"].as_f64().unwrap());
+        eprintln!("interval {}: F {f_off:.3} → {f_on:.3}, CD {} → {}", a["truth_index"], b["cd"], a["cd"]);
+        assert!(f_on > f_off, "interval {}: F {f_off} → {f_on}", a["truth_index"]);
+    }
+    let mean = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
+    assert!(
+        mean(&with, "f10_mean") > mean(&without, "f10_mean") + 0.03,
+        "F {} → {}",
+        without["f10_mean"],
+        with["f10_mean"]
+    );
+    assert!(mean(&with, "cd_mean") < mean(&without, "cd_mean"), "CD {} → {}", without["cd_mean"], with["cd_mean"]);
+}

@@ -45,6 +45,7 @@ use nalgebra::Isometry3;
 use super::baselines::{interpolate, transform_point, EgoMotion, IcpConfig};
 use super::blend::{blend_towards, blend_towards_registered};
 use super::flow::FlowNetwork;
+use super::ground_rays::{recast_ground, GroundRaysConfig};
 use super::losses::{LossConfig, WindowLosses};
 use super::moving_points::{moving_points, MovingPointsConfig};
 use super::output::moved_sweep;
@@ -82,11 +83,19 @@ pub struct EgoMotionConfig {
     pub icp: IcpConfig,
     /// Fit and apply the residual only where something moved ([`crate::model::moving_points`]).
     pub moving_points: MovingPointsConfig,
+    /// Re-cast the ground points of a `blended` sweep along their rays ([`crate::model::ground_rays`]).
+    pub ground_rays: GroundRaysConfig,
 }
 
 impl Default for EgoMotionConfig {
     fn default() -> Self {
-        Self { enabled: false, residual_gate: 0.1, icp: IcpConfig::default(), moving_points: Default::default() }
+        Self {
+            enabled: false,
+            residual_gate: 0.1,
+            icp: IcpConfig::default(),
+            moving_points: Default::default(),
+            ground_rays: Default::default(),
+        }
     }
 }
 
@@ -413,8 +422,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         let tau = fitted.times.normalised(stamp);
         // The frames around t: the middle two for the papers' targets (and `middle` mode), the last two in
         // `latest` mode. The nearer one is warped; `blended` blends it towards the other.
-        let (a, _) = fitted.times.bracket(stamp);
-        let (nearer, other) = if tau - frame_times[a] <= frame_times[a + 1] - tau { (a, a + 1) } else { (a + 1, a) };
+        let (nearer, other, _) = fitted.times.nearer_end(stamp);
         match self.config.assembly {
             Assembly::Nearest => self.warp(nearer, stamp),
             Assembly::Fused => {
@@ -439,6 +447,11 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                     let raw = &fitted.sweeps[other].xyz;
                     let tree = fitted.trees[other].get_or_insert_with(|| crate::metrics::NearestNeighbors::new(raw));
                     near.xyz = blend_towards_registered(&near.xyz, tree, raw, &other_to_sensor, weight as f32, radius);
+                    // Last, the ground along the nearer sweep's own rays.
+                    let ground = &self.config.ego_motion.ground_rays;
+                    if ground.enabled {
+                        recast_ground(&mut near.xyz, &fitted.sweeps[nearer].xyz, raw, &other_to_sensor, ground);
+                    }
                 } else if weight > 0.0 {
                     // Without ego-motion the sweeps share the frame the network warps in.
                     let far = self.warped_points(other, stamp)?;

@@ -4,6 +4,7 @@
 pub mod config;
 pub mod params;
 pub mod schedule;
+pub mod tf_buffer;
 pub mod upsampler;
 pub mod window;
 

@@ -48,6 +48,8 @@ pub struct UpsamplerStats {
     pub empty: u64,
     pub resets: u64,
     pub windows_fitted: u64,
+    /// Windows fitted with the sensor poses given by `accept_pose` (`/tf`) rather than registered.
+    pub windows_with_poses: u64,
     /// Complete windows replaced by a newer one before they could be fitted.
     pub windows_skipped: u64,
     pub fits_failed: u64,
@@ -234,6 +236,7 @@ impl Upsampler {
         let Some(job) = self.pending.take() else { return Ok(Vec::new()) };
         let end = job.intervals.last().map(|iv| iv.1).expect("a job fills at least one interval");
         let poses = self.window_poses(&job.window);
+        let posed = poses.is_some();
         self.model.set_window_poses(poses);
         let report = match self.model.fit(&job.window) {
             Ok(report) => report,
@@ -244,6 +247,9 @@ impl Upsampler {
                 return Err(e);
             }
         };
+        if posed {
+            self.stats.windows_with_poses += 1;
+        }
         self.stats.windows_fitted += 1;
         self.stats.last_fit = Some(report.wall);
         self.stats.last_loss = report.final_loss();

@@ -14,6 +14,8 @@ pub struct ReceiveStats {
     pub malformed: AtomicU64,
     pub triggers: AtomicU64,
     pub malformed_triggers: AtomicU64,
+    /// `/tf` and `/tf_static` messages that did not decode.
+    pub malformed_transforms: AtomicU64,
     /// Stamp of the newest cloud received (ns), `i64::MIN` before the first.
     pub last_input_ns: AtomicI64,
 }
@@ -25,6 +27,7 @@ impl Default for ReceiveStats {
             malformed: AtomicU64::new(0),
             triggers: AtomicU64::new(0),
             malformed_triggers: AtomicU64::new(0),
+            malformed_transforms: AtomicU64::new(0),
             last_input_ns: AtomicI64::new(i64::MIN),
         }
     }
@@ -96,6 +99,11 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
         kv("windows_fitted", e.windows_fitted),
         kv("windows_skipped", e.windows_skipped),
         kv("fits_failed", e.fits_failed),
+        kv("windows_with_tf_poses", e.windows_with_poses),
+        kv("tf_poses", status.tf_poses),
+        kv("tf_refused", status.tf_refused),
+        kv("tf_dropped", status.tf_dropped),
+        kv("tf_malformed", ctx.receive.malformed_transforms.load(Ordering::Relaxed)),
         kv("fit_time_ms", opt(e.last_fit.map(|d| format!("{:.1}", d.as_secs_f64() * 1e3)))),
         kv("job_time_ms", opt(status.last_job.map(|d| format!("{:.1}", d.as_secs_f64() * 1e3)))),
         kv("publish_time_ms", opt(status.last_publish.map(|d| format!("{:.1}", d.as_secs_f64() * 1e3)))),

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context as _};
 use futures::StreamExt;
 use ros2_client::log::{Log, LogLevel};
-use ros2_client::qos::{History, QosProfile, WhenFull};
+use ros2_client::qos::{Durability, History, QosProfile, WhenFull};
 use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw};
 use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, ParameterValue};
 
@@ -24,7 +24,9 @@ use super::names::NameResolver;
 use super::param_services::ParamServices;
 use super::parameters::{self, Resolved};
 use super::worker::{self, Event, Shared};
+use crate::bag::tf::TfMessage;
 use crate::cloud::{self, PointCloud2, Time};
+use crate::pipeline::tf_buffer::Transform;
 use crate::pipeline::{Parameters, Schedule, Upsampler, UpsamplerConfig};
 
 /// The node's default name.
@@ -189,6 +191,19 @@ pub fn output_qos(depth: usize, reliable: bool) -> QosProfile {
     }
 }
 
+/// `/tf` as tf2's listener reads it: keep last 100; best effort, which matches reliable and best-effort writers.
+pub fn tf_qos() -> QosProfile {
+    QosProfile::subscription_default().reliability_best_effort().history(History::KeepLast { depth: 100 })
+}
+
+/// `/tf_static` as tf2 publishes it: reliable and transient-local (latched: a late subscriber gets them).
+pub fn tf_static_qos() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_millis(100)))
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 100 })
+}
+
 /// `rclcpp::ClockQoS`: best effort, keep last 1.
 pub fn clock_qos() -> QosProfile {
     QosProfile::subscription_default().reliability_best_effort().history(History::KeepLast { depth: 1 })
@@ -311,6 +326,22 @@ async fn serve(
         }
         None => None,
     };
+    // /tf and /tf_static, when the sensor's pose is to come from them (`odom_frame`).
+    let tf_subs = match &resolved.node.odom_frame {
+        Some(_) => {
+            let mut subs = Vec::new();
+            for (name, qos, fixed) in [("/tf", tf_qos(), false), ("/tf_static", tf_static_qos(), true)] {
+                let resolved_name = resolver.resolve(name)?;
+                let t = topic(&node, &resolved_name, MessageTypeName::new("tf2_msgs", "TFMessage"), &qos)?;
+                let sub = node
+                    .create_subscription::<TfMessage>(&t, Some(qos))
+                    .map_err(|e| anyhow::anyhow!("subscribing {resolved_name}: {e:?}"))?;
+                subs.push((sub, fixed));
+            }
+            subs
+        }
+        None => Vec::new(),
+    };
     let services = ParamServices::create(&mut node)?;
     let node = Arc::new(node);
     let service_tasks = services.spawn(node.clone(), Arc::new(parameters::specs()));
@@ -328,15 +359,16 @@ async fn serve(
             fit_log.warn(&m);
         }
     });
-    let worker = worker::spawn(shared.clone(), engine, sink, on_error);
+    let worker = worker::spawn(shared.clone(), engine, sink, on_error, resolved.node.odom_frame.clone());
     live.started.store(true, Ordering::SeqCst);
 
     log.info(&format!(
-        "{fqn}: {points_in} -> {points_out}, model {model_name}, {}, interval {:?}, originals {}{}, domain {}, discovery {:?}",
+        "{fqn}: {points_in} -> {points_out}, model {model_name}, {}, interval {:?}, originals {}{}{}, domain {}, discovery {:?}",
         schedule_text(&resolved.engine.schedule),
         resolved.engine.window.interval,
         resolved.engine.output.publish_originals,
         trigger_topic.as_deref().map(|t| format!(", trigger {t} ({})", resolved.node.trigger_type)).unwrap_or_default(),
+        resolved.node.odom_frame.as_deref().map(|f| format!(", sensor poses from /tf in {f}")).unwrap_or_default(),
         env.domain_id,
         env.range,
     ));
@@ -390,6 +422,38 @@ async fn serve(
             }
         })
     });
+
+    // /tf, /tf_static → the worker's transform buffer.
+    let tf_tasks: Vec<_> = tf_subs
+        .into_iter()
+        .map(|(sub, fixed)| {
+            let (tf_shared, tf_stats) = (shared.clone(), receive.clone());
+            tokio::spawn(async move {
+                let stream = sub.async_stream();
+                futures::pin_mut!(stream);
+                while let Some(item) = stream.next().await {
+                    match item {
+                        Ok((msg, _)) => {
+                            let transforms = msg
+                                .transforms
+                                .iter()
+                                .map(|t| Transform {
+                                    parent: t.header.frame_id.trim_start_matches('/').to_string(),
+                                    child: t.child_frame_id.trim_start_matches('/').to_string(),
+                                    stamp: t.header.stamp,
+                                    pose: t.transform.isometry(),
+                                })
+                                .collect();
+                            tf_shared.push(Event::Transforms { transforms, fixed });
+                        }
+                        Err(_) => {
+                            tf_stats.malformed_transforms.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                }
+            })
+        })
+        .collect();
 
     // /clock.
     let clk = clock.clone();
@@ -456,7 +520,8 @@ async fn serve(
     let e = &status.engine;
     log.info(&format!(
         "shutting down: clouds_received={} malformed_inputs={} sweeps_in={} windows_fitted={} windows_skipped={} \
-         synthetic_published={} originals_published={} queue_dropped={} publish_errors={}",
+         synthetic_published={} originals_published={} queue_dropped={} publish_errors={} \
+         windows_with_tf_poses={}",
         receive.clouds.load(Ordering::Relaxed),
         receive.malformed.load(Ordering::Relaxed) + receive.malformed_triggers.load(Ordering::Relaxed),
         e.sweeps_in,
@@ -466,11 +531,15 @@ async fn serve(
         e.originals_out,
         status.queue_dropped,
         status.publish_errors,
+        e.windows_with_poses,
     ));
     cloud_task.abort();
     clock_task.abort();
     diag_task.abort();
     if let Some(t) = trigger_task {
+        t.abort();
+    }
+    for t in tf_tasks {
         t.abort();
     }
     for t in service_tasks {

@@ -28,8 +28,8 @@ fn spec(name: &str, default: ParameterValue, description: &str, live: bool) -> P
 }
 
 /// The node's own parameters (not the engine's), with defaults.
-pub const NODE_PARAMETERS: [&str; 5] =
-    ["input_qos_depth", "output_qos_depth", "output_reliability", "queue_depth", "diagnostics_period_s"];
+pub const NODE_PARAMETERS: [&str; 6] =
+    ["input_qos_depth", "output_qos_depth", "output_reliability", "queue_depth", "diagnostics_period_s", "odom_frame"];
 
 /// Every parameter the node declares, in a stable order. `use_sim_time` is declared by ros2-client itself.
 pub fn specs() -> Vec<ParamSpec> {
@@ -89,6 +89,12 @@ pub fn specs() -> Vec<ParamSpec> {
         spec("output_reliability", Str("reliable".into()), "points_out reliability: reliable or best_effort", false),
         spec("queue_depth", Integer(8), "sweeps queued for the worker; the oldest are dropped beyond this", false),
         spec("diagnostics_period_s", Double(1.0), "period of /diagnostics (s, node clock)", false),
+        spec(
+            "odom_frame",
+            Str(String::new()),
+            "fixed frame of the sensor's poses from /tf and /tf_static ('': register the sweeps)",
+            false,
+        ),
     ];
     let settings = serde_yaml::to_value(ModelSettings::default()).expect("settings serialise");
     let mut flat = Vec::new();
@@ -173,6 +179,8 @@ pub struct NodeSettings {
     /// Full type name of the trigger topic.
     pub trigger_type: &'static str,
     pub trigger_topic: Option<String>,
+    /// The fixed frame in which `/tf` gives the sensor's pose; `None`: ego-motion by registration.
+    pub odom_frame: Option<String>,
 }
 
 fn invalid(name: &str, reason: &str) -> ParamError {
@@ -204,6 +212,15 @@ impl NodeSettings {
                 invalid("trigger_type", &format!("'{t}' is not one of {}", msgs::TRIGGER_TYPES.join(", ")))
             })?,
         };
+        let odom_frame = params.string("odom_frame")?.filter(|f| !f.is_empty());
+        if let Some(frame) = &odom_frame {
+            if frame.starts_with('/') || frame.chars().any(char::is_whitespace) {
+                return Err(invalid(
+                    "odom_frame",
+                    &format!("'{frame}' is not a tf2 frame id (no leading '/', no whitespace)"),
+                ));
+            }
+        }
         Ok(Self {
             input_qos_depth: depth(params, "input_qos_depth", 5)?,
             output_qos_depth: depth(params, "output_qos_depth", 10)?,
@@ -212,6 +229,7 @@ impl NodeSettings {
             diagnostics_period_s,
             trigger_type,
             trigger_topic: params.string("trigger_topic")?.filter(|t| !t.is_empty()),
+            odom_frame,
         })
     }
 }
@@ -293,7 +311,13 @@ mod tests {
         assert_eq!(r.unknown, vec!["bogus".to_string()]);
         let gap = r.declared.iter().find(|(s, _)| s.name == "max_gap_s").unwrap();
         assert_eq!(gap.1, ParameterValue::Double(1.0));
-        for bad in ["output_reliability:=maybe", "queue_depth:=0", "trigger_type:=Imu", "upsample_factor:=two"] {
+        for bad in [
+            "output_reliability:=maybe",
+            "queue_depth:=0",
+            "trigger_type:=Imu",
+            "upsample_factor:=two",
+            "odom_frame:=/odom",
+        ] {
             let mut p = Parameters::new();
             p.set_from_text(bad).unwrap();
             assert!(resolve(&p).is_err(), "{bad}");

@@ -12,25 +12,38 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crate::cloud::{Cloud, Time};
+use crate::pipeline::tf_buffer::{TfBuffer, Transform};
 use crate::pipeline::{Output, Schedule, Upsampler, UpsamplerStats};
 
 /// What the receive side hands the worker.
 #[derive(Debug)]
 pub enum Event {
-    Sweep { cloud: Cloud, received: Instant },
+    Sweep {
+        cloud: Cloud,
+        received: Instant,
+    },
     Trigger(Time),
     Schedule(Schedule),
     PublishOriginals(bool),
+    /// A `/tf` (`fixed: false`) or `/tf_static` (`fixed: true`) message's transforms.
+    Transforms {
+        transforms: Vec<Transform>,
+        fixed: bool,
+    },
 }
 
 /// Trigger stamps kept at most (a trigger topic much faster than the fits).
 const MAX_QUEUED_TRIGGERS: usize = 10_000;
+
+/// `/tf` messages queued at most while a fit runs (10 s of a 100 Hz publisher); later ones are dropped, counted.
+const MAX_QUEUED_TRANSFORMS: usize = 1_000;
 
 #[derive(Default)]
 struct Queue {
     events: VecDeque<Event>,
     sweeps: usize,
     triggers: usize,
+    transforms: usize,
     shutdown: bool,
 }
 
@@ -53,6 +66,12 @@ pub struct WorkerStatus {
     pub last_job: Option<Duration>,
     /// Encoding and publishing the last job's outputs.
     pub last_publish: Option<Duration>,
+    /// Sweeps whose sensor pose `/tf` gave (with `odom_frame` set).
+    pub tf_poses: u64,
+    /// Transforms the buffer refused (non-finite, self-parented, past its frame limit).
+    pub tf_refused: u64,
+    /// `/tf` messages dropped from a full queue.
+    pub tf_dropped: u64,
 }
 
 /// The state shared by the receive side, the worker and diagnostics.
@@ -93,6 +112,13 @@ impl Shared {
                 }
                 q.triggers += 1;
             }
+            Event::Transforms { .. } => {
+                if q.transforms >= MAX_QUEUED_TRANSFORMS {
+                    self.status.lock().expect("status lock").tf_dropped += 1;
+                    return;
+                }
+                q.transforms += 1;
+            }
             _ => {}
         }
         q.events.push_back(event);
@@ -130,6 +156,7 @@ impl Shared {
         }
         q.sweeps = 0;
         q.triggers = 0;
+        q.transforms = 0;
         Some(q.events.drain(..).collect())
     }
 
@@ -144,12 +171,60 @@ pub type Sink = Box<dyn FnMut(&Output) -> Result<(), String> + Send>;
 /// Logs a fit error (the caller rate-limits).
 pub type ErrorLog = Box<dyn FnMut(&str) + Send>;
 
-/// Starts the worker thread.
-pub fn spawn(shared: Arc<Shared>, mut engine: Upsampler, mut sink: Sink, mut on_error: ErrorLog) -> JoinHandle<()> {
+/// Sweep poses from `/tf`: each sweep's stamp and frame wait here until the buffer can place the frame in the
+/// fixed frame at that stamp (a transform often arrives just after the cloud it belongs to); a sweep still
+/// waiting when [`AWAITING_POSES`] newer ones have arrived goes without (its window is registered instead).
+struct TfPoses {
+    fixed_frame: String,
+    buffer: TfBuffer,
+    awaiting: VecDeque<(Time, String)>,
+}
+
+/// Sweeps waiting for their pose at most.
+pub const AWAITING_POSES: usize = 8;
+
+impl TfPoses {
+    fn sweep(&mut self, cloud: &Cloud) {
+        self.awaiting.push_back((cloud.stamp, cloud.frame_id.clone()));
+        while self.awaiting.len() > AWAITING_POSES {
+            self.awaiting.pop_front();
+        }
+    }
+
+    /// Hands the engine every waiting sweep's pose the buffer now knows; returns how many.
+    fn resolve(&mut self, engine: &mut Upsampler) -> u64 {
+        let (buffer, fixed) = (&self.buffer, self.fixed_frame.as_str());
+        let mut found = 0;
+        self.awaiting.retain(|(stamp, frame)| match buffer.lookup(fixed, frame, *stamp) {
+            Some(pose) => {
+                engine.accept_pose(*stamp, pose);
+                found += 1;
+                false
+            }
+            None => true,
+        });
+        found
+    }
+}
+
+/// Starts the worker thread. With `fixed_frame` (the `odom_frame` parameter) each sweep's sensor pose in that
+/// frame comes from the `/tf` and `/tf_static` transforms it is sent ([`Event::Transforms`]).
+pub fn spawn(
+    shared: Arc<Shared>,
+    mut engine: Upsampler,
+    mut sink: Sink,
+    mut on_error: ErrorLog,
+    fixed_frame: Option<String>,
+) -> JoinHandle<()> {
     std::thread::Builder::new()
         .name("upsampler-worker".into())
         .spawn(move || {
             let mut newest_received: Option<Instant> = None;
+            let mut tf = fixed_frame.map(|fixed_frame| TfPoses {
+                fixed_frame,
+                buffer: TfBuffer::new(),
+                awaiting: VecDeque::new(),
+            });
             let mut publish = |outputs: Vec<Output>, shared: &Shared, received: Option<Instant>| {
                 if outputs.is_empty() {
                     return;
@@ -189,13 +264,31 @@ pub fn spawn(shared: Arc<Shared>, mut engine: Upsampler, mut sink: Sink, mut on_
                     match event {
                         Event::Sweep { cloud, received } => {
                             newest_received = Some(received);
+                            if let Some(tf) = tf.as_mut() {
+                                tf.sweep(&cloud);
+                            }
                             let out = engine.accept(cloud);
                             publish(out, &shared, None);
                         }
                         Event::Trigger(stamp) => engine.accept_trigger(stamp),
                         Event::Schedule(schedule) => engine.set_schedule(schedule),
                         Event::PublishOriginals(on) => engine.set_publish_originals(on),
+                        Event::Transforms { transforms, fixed } => {
+                            if let Some(tf) = tf.as_mut() {
+                                for t in transforms {
+                                    tf.buffer.insert(&t.parent, &t.child, t.stamp, t.pose, fixed);
+                                }
+                            }
+                        }
                     }
+                }
+                if let Some(tf) = tf.as_mut() {
+                    let found = tf.resolve(&mut engine);
+                    let refused = tf.buffer.refused();
+                    shared.update(|s| {
+                        s.tf_poses += found;
+                        s.tf_refused = refused;
+                    });
                 }
                 if engine.has_pending() {
                     let received = newest_received;
@@ -275,7 +368,7 @@ mod tests {
             shared.push(sweep(i));
         }
         let (got, sink) = collecting();
-        let handle = spawn(shared.clone(), engine(), sink, Box::new(|_| {}));
+        let handle = spawn(shared.clone(), engine(), sink, Box::new(|_| {}), None);
         wait_for(&shared, |s| s.engine.sweeps_in == 10 && !s.fitting);
         shared.shutdown();
         handle.join().unwrap();
@@ -308,7 +401,7 @@ mod tests {
     fn live_schedule_changes_apply_to_the_next_window() {
         let shared = Shared::new(100);
         let (got, sink) = collecting();
-        let handle = spawn(shared.clone(), engine(), sink, Box::new(|_| {}));
+        let handle = spawn(shared.clone(), engine(), sink, Box::new(|_| {}), None);
         for i in 0..5 {
             shared.push(sweep(i));
             wait_for(&shared, |s| s.engine.sweeps_in == i as u64 + 1 && !s.fitting);

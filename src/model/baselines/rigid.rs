@@ -17,6 +17,7 @@ use super::se3::{interpolate, transform_point};
 use crate::cloud::{Cloud, Time};
 use crate::metrics::NearestNeighbors;
 use crate::model::blend::{blend_towards_registered, BlendConfig};
+use crate::model::ground_rays::{recast_ground, GroundRaysConfig};
 use crate::model::output::{moved_subset, moved_sweep};
 use crate::model::render::{render, RenderConfig};
 use crate::model::{check_window, FitReport, ModelError, SceneModel, WindowTimes, WINDOW_LEN};
@@ -28,6 +29,7 @@ pub struct RigidConfig {
     pub icp: IcpConfig,
     pub blend: BlendConfig,
     pub render: RenderConfig,
+    pub ground_rays: GroundRaysConfig,
 }
 
 struct Fitted {
@@ -78,7 +80,7 @@ impl SceneModel for RigidEgoMotion {
         let (a, s) = fitted.times.bracket(stamp);
         let pose_at_t = interpolate(&fitted.poses[a], &fitted.poses[a + 1], s);
         // The nearer end of the interval is moved; the other one is blended in.
-        let (k, other, weight) = if s <= 0.5 { (a, a + 1, s) } else { (a + 1, a, 1.0 - s) };
+        let (k, other, weight) = fitted.times.nearer_end(stamp);
         let motion = pose_at_t.inverse() * fitted.poses[k];
         let moved: Vec<[f32; 3]> = fitted.sweeps[k].xyz.iter().map(|p| transform_point(&motion, p)).collect();
         // Rendering first: the sensor's own rays (the nearer sweep's directions in its frame) from the pose at
@@ -89,7 +91,7 @@ impl SceneModel for RigidEgoMotion {
         } else {
             (None, moved)
         };
-        let xyz = if !blend.enabled || weight <= 0.0 {
+        let mut xyz = if !blend.enabled || weight <= 0.0 {
             moved
         } else {
             let other_motion = pose_at_t.inverse() * fitted.poses[other];
@@ -103,6 +105,17 @@ impl SceneModel for RigidEgoMotion {
                 blend.radius,
             )
         };
+        // Last, the ground: each ground point along its own ray onto the ground at t.
+        let ground = &self.config.ground_rays;
+        if ground.enabled {
+            let source = &fitted.sweeps[k].xyz;
+            let rays: Vec<[f32; 3]> = match &kept {
+                Some(kept) => kept.iter().map(|&i| source[i]).collect(),
+                None => source.clone(),
+            };
+            let other_motion = pose_at_t.inverse() * fitted.poses[other];
+            recast_ground(&mut xyz, &rays, &fitted.sweeps[other].xyz, &other_motion, ground);
+        }
         Ok(match kept {
             Some(kept) => moved_subset(&fitted.sweeps[k], &kept, xyz, stamp),
             None => moved_sweep(&fitted.sweeps[k], xyz, stamp),

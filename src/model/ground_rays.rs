@@ -1,0 +1,403 @@
+//! Ground rays: the ground points of a synthetic sweep re-cast along the sensor's own rays onto the ground at t.
+//!
+//! A spinning LiDAR draws its ground rings at fixed distances from itself: ring radius is set by the beam's
+//! elevation and the sensor's height. Moving a real sweep rigidly to the pose at t moves its rings with it, half
+//! a metre or more off the rings the sensor draws at t, and on the near ground (the densest part of a sweep) that
+//! is most of the error that is left. Here each ground point keeps its ray — the direction of the source point in
+//! its own sensor frame, which is the ray's direction in the sensor frame at t too — and gets the range at which
+//! that ray meets the ground as the moved sweep shows it at t. Rays start at the frame's origin: this holds for
+//! the raw scans drivers publish (KITTI-360's Velodyne, Ouster), not for clouds that were deskewed and moved
+//! between frames after capture; there the incidence gate (below) finds almost no ray steep enough.
+//!
+//! The ground at t: the points (already at t) within [`GRID_HALF_SPAN`] of the sensor are binned into square cells
+//! of [`GroundRaysConfig::cell`]; in each
+//! cell the points within [`LOW_BAND`] of the cell's lowest are ground candidates; every cell gets the plane
+//! `z = a·x + b·y + c` fitted by least squares to the candidates of its 3 × 3 block, the slope pulled towards the
+//! whole sweep's ground slope (a ridge of [`SLOPE_PRIOR`]: a block holding a single far ring is a line, and a line
+//! fixes no slope across itself). A plane whose RMS residual is over [`GroundRaysConfig::max_residual`] or whose
+//! slope is over [`MAX_SLOPE`] is not ground (kerbs, vegetation, car roofs). A point is re-cast when it lies
+//! within [`GroundRaysConfig::band`] of its cell's plane, its ray meets the plane at an incidence of at least
+//! [`GroundRaysConfig::min_incidence`] (the sine of the angle between ray and plane: at grazing incidence a
+//! centimetre of plane error is metres of range) and no farther than [`GroundRaysConfig::max_shift`] from where
+//! the point was, and the cell it lands in has a plane too (which is then used for a second, final intersection).
+//!
+//! Measured on the replay protocol (every other sweep withheld, full resolution, rigid ego-motion): KITTI-360
+//! CD 0.0653 → 0.0576 m², F@0.1 m 0.808 → 0.837 (30 % of the points re-cast); PandaSet (deskewed in the world
+//! frame, then moved into each sweep's frame: its points do not start at the origin) 0.0779 / 0.902 unchanged
+//! (0.2 % re-cast), where the same re-cast without the incidence gate loses (0.0831 / 0.867).
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Points within this height (m) above their cell's lowest point are ground candidates.
+pub const LOW_BAND: f64 = 0.25;
+/// Ridge weight (m²) pulling a cell's slope towards the sweep's ground slope.
+pub const SLOPE_PRIOR: f64 = 0.05;
+/// Steepest slope (rise over run, either axis) that is still ground.
+pub const MAX_SLOPE: f64 = 0.3;
+/// Fewest ground candidates in a 3 × 3 block to fit a plane to.
+pub const MIN_BLOCK_POINTS: f64 = 4.0;
+
+/// Settings of the ground re-cast.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GroundRaysConfig {
+    /// Re-cast at all.
+    pub enabled: bool,
+    /// Cell edge (m) of the ground grid.
+    pub cell: f32,
+    /// A point within this height (m) of its cell's plane is on the ground.
+    pub band: f32,
+    /// Largest RMS residual (m) of a plane that is still ground.
+    pub max_residual: f32,
+    /// Smallest sine of the angle between a ray and the ground it meets.
+    pub min_incidence: f32,
+    /// Farthest (m) a re-cast point may land from where it was.
+    pub max_shift: f32,
+}
+
+impl Default for GroundRaysConfig {
+    fn default() -> Self {
+        Self { enabled: true, cell: 0.5, band: 0.15, max_residual: 0.05, min_incidence: 0.1, max_shift: 2.0 }
+    }
+}
+
+impl GroundRaysConfig {
+    /// Checks the settings (`what` names them in the message).
+    pub fn validate(&self, what: &str) -> Result<(), String> {
+        let within = |name: &str, v: f32, max: f32| {
+            if v.is_finite() && v > 0.0 && v <= max {
+                Ok(())
+            } else {
+                Err(format!("{what}.{name} = {v} must lie in (0, {max}]"))
+            }
+        };
+        if !(self.cell >= 0.2 && self.cell <= 10.0) {
+            return Err(format!("{what}.cell = {} must lie in [0.2, 10]", self.cell));
+        }
+        within("band", self.band, 10.0)?;
+        within("max_residual", self.max_residual, 10.0)?;
+        within("min_incidence", self.min_incidence, 1.0)?;
+        within("max_shift", self.max_shift, 100.0)
+    }
+}
+
+/// A ground plane `z = a·x + b·y + c`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    pub a: f64,
+    pub b: f64,
+    pub c: f64,
+}
+
+impl Plane {
+    fn height(&self, x: f64, y: f64) -> f64 {
+        self.a * x + self.b * y + self.c
+    }
+
+    /// The range at which the ray from the origin along unit `d` meets the plane, if it meets it from above at
+    /// an incidence (sine of the ray–plane angle) of at least `min_incidence`.
+    fn range_along(&self, d: [f64; 3], min_incidence: f64) -> Option<f64> {
+        let down = d[2] - self.a * d[0] - self.b * d[1];
+        let normal = (self.a * self.a + self.b * self.b + 1.0).sqrt();
+        if -down / normal < min_incidence {
+            return None;
+        }
+        let range = self.c / down;
+        (range > 0.0).then_some(range)
+    }
+}
+
+/// Sums over a cell's ground candidates: count, Σx, Σy, Σz, Σxx, Σxy, Σyy, Σxz, Σyz, Σzz.
+type Moments = [f64; 10];
+
+fn moments_of(p: [f64; 3]) -> Moments {
+    let [x, y, z] = p;
+    [1.0, x, y, z, x * x, x * y, y * y, x * z, y * z, z * z]
+}
+
+fn add(into: &mut Moments, m: &Moments) {
+    into.iter_mut().zip(m).for_each(|(a, b)| *a += b);
+}
+
+/// Half the side (m) of the square around the sensor that the ground grid covers. Beyond it a ray from a sensor
+/// 2–4 m up meets level ground at an incidence of 0.05–0.1 or less: at or under the default gate.
+pub const GRID_HALF_SPAN: f32 = 40.0;
+
+/// The ground of one sweep: a plane per cell of a square grid around the sensor, where the ground is seen.
+pub struct GroundPlanes {
+    /// 1 / cell edge.
+    inverse: f32,
+    /// Cells from the centre to an edge of the grid.
+    half: i32,
+    /// Row-major, `2·half` cells a side.
+    planes: Vec<Option<Plane>>,
+}
+
+impl GroundPlanes {
+    /// Fits the ground of `points` (see the module doc).
+    pub fn fit(points: &[[f32; 3]], config: &GroundRaysConfig) -> Self {
+        Self::fit_parts(&[points], config)
+    }
+
+    /// Fits the ground that the clouds `parts` (all in the same frame) show together.
+    pub fn fit_parts(parts: &[&[[f32; 3]]], config: &GroundRaysConfig) -> Self {
+        let inverse = 1.0 / config.cell;
+        let half = (GRID_HALF_SPAN * inverse).ceil() as i32;
+        let mut grid = Self { inverse, half, planes: Vec::new() };
+        let cells = grid.side() * grid.side();
+        let cell_of: Vec<Vec<u32>> = parts
+            .iter()
+            .map(|part| part.par_iter().map(|p| grid.cell(p[0], p[1]).map_or(u32::MAX, |c| c as u32)).collect())
+            .collect();
+        let indexed = || {
+            parts.iter().zip(&cell_of).flat_map(|(part, cells)| {
+                part.iter().zip(cells).filter(|(p, &c)| c != u32::MAX && p[2].is_finite()).map(|(p, &c)| (p, c))
+            })
+        };
+        let mut lowest = vec![f32::INFINITY; cells];
+        for (p, c) in indexed() {
+            let z = &mut lowest[c as usize];
+            *z = z.min(p[2]);
+        }
+        let mut sums = vec![[0.0f64; 10]; cells];
+        for (p, c) in indexed() {
+            if ((p[2] - lowest[c as usize]) as f64) <= LOW_BAND {
+                add(&mut sums[c as usize], &moments_of(p.map(|v| v as f64)));
+            }
+        }
+        let slope = sweep_slope(sums.iter().filter(|m| m[0] > 0.0));
+        let max_r2 = (config.max_residual as f64).powi(2);
+        let side = grid.side() as i32;
+        grid.planes = (0..cells)
+            .into_par_iter()
+            .map(|c| {
+                if sums[c][0] == 0.0 {
+                    return None;
+                }
+                let (row, column) = ((c as i32) / side, (c as i32) % side);
+                let mut block = [0.0; 10];
+                for r in (row - 1).max(0)..=(row + 1).min(side - 1) {
+                    for k in (column - 1).max(0)..=(column + 1).min(side - 1) {
+                        add(&mut block, &sums[(r * side + k) as usize]);
+                    }
+                }
+                block_plane(&block, slope, max_r2)
+            })
+            .collect();
+        grid
+    }
+
+    fn side(&self) -> usize {
+        2 * self.half as usize
+    }
+
+    /// The grid cell holding (x, y), if the grid covers it.
+    fn cell(&self, x: f32, y: f32) -> Option<usize> {
+        let row = (x * self.inverse).floor();
+        let column = (y * self.inverse).floor();
+        let half = self.half as f32;
+        // NaN fails both comparisons.
+        if !(row >= -half && row < half && column >= -half && column < half) {
+            return None;
+        }
+        Some((row + half) as usize * self.side() + (column + half) as usize)
+    }
+
+    /// The plane of the cell that holds (x, y).
+    pub fn at(&self, x: f64, y: f64) -> Option<&Plane> {
+        self.planes.get(self.cell(x as f32, y as f32)?)?.as_ref()
+    }
+
+    /// How many cells have a ground plane.
+    pub fn len(&self) -> usize {
+        self.planes.iter().filter(|p| p.is_some()).count()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Re-casts the ground points among `points` (in the sensor frame at t) along their rays, the directions of
+    /// `rays` (one per point: the source points in their own sensor frame). Returns how many were re-cast.
+    pub fn recast(&self, points: &mut [[f32; 3]], rays: &[[f32; 3]], config: &GroundRaysConfig) -> usize {
+        let band = config.band as f64;
+        let incidence = config.min_incidence as f64;
+        let max_shift2 = (config.max_shift as f64).powi(2);
+        points
+            .par_iter_mut()
+            .zip(rays.par_iter())
+            .map(|(point, ray)| {
+                let p = point.map(|v| v as f64);
+                let Some(plane) = self.at(p[0], p[1]) else { return 0 };
+                if (p[2] - plane.height(p[0], p[1])).abs() > band {
+                    return 0;
+                }
+                let norm = (ray.iter().map(|&v| (v as f64).powi(2)).sum::<f64>()).sqrt();
+                if norm.is_nan() || norm <= 0.0 {
+                    return 0;
+                }
+                let d = ray.map(|v| v as f64 / norm);
+                let land = |plane: &Plane| {
+                    let r = plane.range_along(d, incidence)?;
+                    let q = d.map(|v| v * r);
+                    let shift2: f64 = q.iter().zip(&p).map(|(a, b)| (a - b).powi(2)).sum();
+                    (shift2 <= max_shift2).then_some(q)
+                };
+                let Some(first) = land(plane) else { return 0 };
+                let Some(there) = self.at(first[0], first[1]) else { return 0 };
+                let Some(q) = land(there) else { return 0 };
+                *point = q.map(|v| v as f32);
+                1
+            })
+            .sum()
+    }
+}
+
+/// The re-cast of a synthetic sweep: `points` (the nearer sweep moved to t, in the sensor frame at t), `rays`
+/// (the same sweep in its own frame, one per point), and the interval's other sweep `other` in its own frame with
+/// `other_to_t` mapping it to t: the ground is fitted to both sweeps at t (twice the rings of one). Returns how
+/// many points were re-cast.
+pub fn recast_ground(
+    points: &mut [[f32; 3]],
+    rays: &[[f32; 3]],
+    other: &[[f32; 3]],
+    other_to_t: &nalgebra::Isometry3<f64>,
+    config: &GroundRaysConfig,
+) -> usize {
+    use crate::model::baselines::transform_point;
+    let other_at_t: Vec<[f32; 3]> = other.par_iter().map(|p| transform_point(other_to_t, p)).collect();
+    GroundPlanes::fit_parts(&[points, &other_at_t], config).recast(points, rays, config)
+}
+
+/// The sweep's overall ground slope (a, b): a plane fitted to the candidates of all cells, refitted four times to
+/// the cells whose mean lies within 0.3 m of it; (0, 0) when there are too few.
+fn sweep_slope<'a>(cells: impl Iterator<Item = &'a Moments> + Clone) -> (f64, f64) {
+    let mut plane = None::<Plane>;
+    for _ in 0..4 {
+        let mut m = [0.0; 10];
+        for cell in cells.clone() {
+            let (x, y, z) = (cell[1] / cell[0], cell[2] / cell[0], cell[3] / cell[0]);
+            if plane.is_none_or(|pl| (z - pl.height(x, y)).abs() < 0.3) {
+                add(&mut m, cell);
+            }
+        }
+        match block_plane(&m, (0.0, 0.0), f64::INFINITY) {
+            Some(fitted) => plane = Some(fitted),
+            None => break,
+        }
+    }
+    plane.map_or((0.0, 0.0), |p| (p.a, p.b))
+}
+
+/// The least-squares plane of a block's moments with the slope pulled towards `prior` ([`SLOPE_PRIOR`]); `None`
+/// for too few points, a mean squared residual over `max_r2` or a slope over [`MAX_SLOPE`].
+fn block_plane(m: &Moments, prior: (f64, f64), max_r2: f64) -> Option<Plane> {
+    let n = m[0];
+    if n < MIN_BLOCK_POINTS {
+        return None;
+    }
+    let (mx, my, mz) = (m[1] / n, m[2] / n, m[3] / n);
+    let sxx = m[4] / n - mx * mx;
+    let sxy = m[5] / n - mx * my;
+    let syy = m[6] / n - my * my;
+    let sxz = m[7] / n - mx * mz;
+    let syz = m[8] / n - my * mz;
+    let szz = m[9] / n - mz * mz;
+    let (p, q, r) = (sxx + SLOPE_PRIOR, sxy, syy + SLOPE_PRIOR);
+    let det = p * r - q * q;
+    if det.is_nan() || det.abs() <= 1e-12 {
+        return None;
+    }
+    let (u, v) = (sxz + SLOPE_PRIOR * prior.0, syz + SLOPE_PRIOR * prior.1);
+    let a = (r * u - q * v) / det;
+    let b = (p * v - q * u) / det;
+    let residual = szz - 2.0 * (a * sxz + b * syz) + a * a * sxx + 2.0 * a * b * sxy + b * b * syy;
+    if residual.is_nan() || residual > max_r2 || a.abs() > MAX_SLOPE || b.abs() > MAX_SLOPE {
+        return None;
+    }
+    Some(Plane { a, b, c: mz - a * mx - b * my })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rings of a sensor `height` above flat ground: `beams` elevations, one point every `step` rad of azimuth,
+    /// in the sensor's frame.
+    fn rings(height: f32, beams: &[f32], step: f32) -> Vec<[f32; 3]> {
+        let mut out = Vec::new();
+        for &elevation in beams {
+            let radius = height / elevation.tan();
+            let mut azimuth = 0.0f32;
+            while azimuth < std::f32::consts::TAU {
+                out.push([radius * azimuth.cos(), radius * azimuth.sin(), -height]);
+                azimuth += step;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn moved_rings_are_put_back_on_the_rings_the_sensor_draws() {
+        let beams: Vec<f32> = (0..12).map(|i| (8.0 + 2.0 * i as f32).to_radians()).collect();
+        let config = GroundRaysConfig::default();
+        // Flat ground seen by a sensor 1.8 m up, 0.3 m behind the pose at t (the nearer sweep) and 0.3 m ahead
+        // of it (the other sweep); each sweep in its own frame draws the same rings.
+        let source = rings(1.8, &beams, 0.01);
+        let moved: Vec<[f32; 3]> = source.iter().map(|p| [p[0] - 0.3, p[1], p[2]]).collect();
+        let other_to_t = nalgebra::Isometry3::translation(0.3, 0.0, 0.0);
+        let mut points = moved.clone();
+        let recast = recast_ground(&mut points, &source, &source, &other_to_t, &config);
+        assert!(recast > source.len() * 9 / 10, "{recast} of {}", source.len());
+        // The rings the sensor draws at t are where it drew them before, in its own frame.
+        let worst = points
+            .iter()
+            .zip(&source)
+            .zip(&moved)
+            .filter(|((p, _), m)| p != m)
+            .map(|((p, s), _)| (0..3).map(|i| (p[i] - s[i]).powi(2)).sum::<f32>().sqrt())
+            .fold(0.0f32, f32::max);
+        assert!(worst < 1e-3, "worst re-cast error {worst} m");
+    }
+
+    #[test]
+    fn a_plane_meets_a_ray_where_the_geometry_says() {
+        // Ground 1.5 m below the sensor rising 0.1 along x; a ray 45° down along x meets it at x = z + 1.5 …
+        let plane = Plane { a: 0.1, b: 0.0, c: -1.5 };
+        let d = [std::f64::consts::FRAC_1_SQRT_2, 0.0, -std::f64::consts::FRAC_1_SQRT_2];
+        let r = plane.range_along(d, 0.1).unwrap();
+        let (x, z) = (d[0] * r, d[2] * r);
+        assert!((z - (0.1 * x - 1.5)).abs() < 1e-12);
+        assert!((x - 1.5 / 1.1).abs() < 1e-12);
+        // … a ray upwards never does, and a grazing one is refused.
+        assert_eq!(plane.range_along([0.0, 0.0, 1.0], 0.1), None);
+        // 2.6° down along y, where the ground is level: 2.5° of incidence.
+        let grazing = [0.0, 0.999f64, -(1.0f64 - 0.999 * 0.999).sqrt()];
+        assert_eq!(plane.range_along(grazing, 0.1), None);
+        assert!(plane.range_along(grazing, 0.001).is_some());
+    }
+
+    #[test]
+    fn walls_are_not_ground() {
+        let config = GroundRaysConfig::default();
+        // A wall 10 m ahead, 4 m wide and 3 m high: each cell's lowest 0.25 m is a vertical strip whose points
+        // spread 7 cm RMS about any plane.
+        let wall: Vec<[f32; 3]> = (0..80)
+            .flat_map(|i| (0..150).map(move |k| [10.0, -2.0 + 0.05 * i as f32, -1.5 + 0.02 * k as f32]))
+            .collect();
+        let planes = GroundPlanes::fit(&wall, &config);
+        assert!(planes.is_empty());
+        let mut points = wall.clone();
+        assert_eq!(planes.recast(&mut points, &wall, &config), 0);
+        assert_eq!(points, wall);
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let config = GroundRaysConfig { cell: 0.0, ..Default::default() };
+        assert_eq!(config.validate("g").unwrap_err(), "g.cell = 0 must lie in [0.2, 10]");
+        let config = GroundRaysConfig { min_incidence: f32::NAN, ..Default::default() };
+        assert!(config.validate("g").unwrap_err().starts_with("g.min_incidence = NaN"));
+    }
+}
