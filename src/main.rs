@@ -199,7 +199,12 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            // A bad parameter or setting (nothing was started): exit 2, as a usage error.
+            if e.chain().any(|c| c.downcast_ref::<lidar_upsampler::pipeline::ParamError>().is_some()) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

@@ -82,3 +82,41 @@ fn eval_nearest_on_pandaset_writes_the_json_report() {
     assert!(cd > 0.05 && cd < 3.0, "cd {cd}");
     assert!(String::from_utf8_lossy(&out.stdout).contains("Frame-1"));
 }
+
+/// Issue #13: a setting no model can run with is refused before anything starts — one line naming the
+/// parameter, the value and the range, exit status 2 — by the node (no DDS participant is created) and by `bag`.
+#[test]
+fn a_bad_model_setting_is_refused_at_start_with_its_name_value_and_range() {
+    for (setting, shown) in [
+        ("model_settings.rigid.icp.voxel:=0", "'model_settings.rigid.icp.voxel': 0 must lie in (0, 100]"),
+        ("model_settings.rigid.icp.voxel:=-1.5", "'model_settings.rigid.icp.voxel': -1.5 must lie in (0, 100]"),
+        ("model_settings.neurogauss.gaussians:=0", "'model_settings.neurogauss.gaussians': 0 must lie in 1..=4096"),
+    ] {
+        let out = lidar_upsampler(&["node", "--ros-args", "-p", setting]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{setting}: {stderr}");
+        let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "one line: {stderr}");
+        assert!(lines[0].contains(shown), "{setting}: {stderr}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("bad.yaml");
+    std::fs::write(
+        &params,
+        "/**:\n  ros__parameters:\n    model_settings:\n      rigid:\n        icp:\n          voxel: 0.0\n",
+    )
+    .unwrap();
+    let out = lidar_upsampler(&[
+        "bag",
+        data("pandaset-002").to_str().unwrap(),
+        dir.path().join("out").to_str().unwrap(),
+        "--topic",
+        "/pandar64/points",
+        "--config",
+        params.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("model_settings.rigid.icp.voxel") && stderr.contains("(0, 100]"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

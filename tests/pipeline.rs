@@ -174,3 +174,53 @@ fn a_gap_ends_the_models_warm_start() {
     // Without the gap the same window is fitted warm, and ends elsewhere.
     assert_ne!(fitted_loss(&[16, 17, 18, 19, 20, 21, 22, 23]), fresh);
 }
+
+/// A model that panics on its second fit, and copies the nearest sweep otherwise.
+struct PanicsOnce {
+    inner: lidar_upsampler::model::baselines::NearestSweep,
+    fits: usize,
+}
+
+impl lidar_upsampler::model::SceneModel for PanicsOnce {
+    fn name(&self) -> &'static str {
+        "panics-once"
+    }
+
+    fn fit(
+        &mut self,
+        window: &[Cloud],
+    ) -> Result<lidar_upsampler::model::FitReport, lidar_upsampler::model::ModelError> {
+        self.fits += 1;
+        if self.fits == 2 {
+            panic!("fit number {} fails on purpose", self.fits);
+        }
+        self.inner.fit(window)
+    }
+
+    fn predict(&mut self, stamp: Time) -> Result<Cloud, lidar_upsampler::model::ModelError> {
+        self.inner.predict(stamp)
+    }
+}
+
+#[test]
+fn a_panicking_fit_is_contained_counted_and_the_next_window_is_fitted() {
+    let model = PanicsOnce { inner: Default::default(), fits: 0 };
+    let mut engine = Upsampler::with_model(config(Schedule::Factor(2), Interval::Middle, true, false), Box::new(model));
+    let mut out = Vec::new();
+    let mut errors = Vec::new();
+    for i in 0..7 {
+        match engine.push_sweep(sweep(i)) {
+            Ok(o) => out.extend(o),
+            Err(e) => errors.push(e.to_string()),
+        }
+    }
+    out.extend(engine.finish().unwrap());
+    // Windows 0–3, 1–4 (panics), 2–5, 3–6: the second one's interval (200, 300) stays empty.
+    assert_eq!(errors, vec!["the model panicked: fit number 2 fails on purpose".to_string()]);
+    assert_eq!(engine.stats().fits_failed, 1);
+    assert_eq!(engine.stats().windows_fitted, 3);
+    assert_eq!(stamps_ms(&out, OutputKind::Synthetic), vec![150, 350, 450]);
+    // Every real sweep still comes out, in order.
+    assert_eq!(stamps_ms(&out, OutputKind::Original), vec![0, 100, 200, 300, 400, 500, 600]);
+    assert_strictly_increasing(&out);
+}

@@ -5,13 +5,13 @@
 //! a metre or more off the rings the sensor draws at t, and on the near ground (the densest part of a sweep) that
 //! is most of the error that is left. Here each ground point keeps its ray — the direction of the source point in
 //! its own sensor frame, which is the ray's direction in the sensor frame at t too — and gets the range at which
-//! that ray meets the ground as the moved sweep shows it at t. Rays start at the frame's origin: this holds for
+//! that ray meets the ground as the interval's two sweeps, moved to t, show it. Rays start at the frame's origin: this holds for
 //! the raw scans drivers publish (KITTI-360's Velodyne, Ouster), not for clouds that were deskewed and moved
 //! between frames after capture; there the incidence gate (below) finds almost no ray steep enough.
 //!
-//! The ground at t: the points (already at t) within [`GRID_HALF_SPAN`] of the sensor are binned into square cells
-//! of [`GroundRaysConfig::cell`]; in each
-//! cell the points within [`LOW_BAND`] of the cell's lowest are ground candidates; every cell gets the plane
+//! The ground at t: the points (already at t) within [`GRID_HALF_SPAN`] of the sensor are binned into square
+//! cells of [`GroundRaysConfig::cell`]; in each cell the points within [`LOW_BAND`] of the cell's lowest are
+//! ground candidates; every cell gets the plane
 //! `z = a·x + b·y + c` fitted by least squares to the candidates of its 3 × 3 block, the slope pulled towards the
 //! whole sweep's ground slope (a ridge of [`SLOPE_PRIOR`]: a block holding a single far ring is a line, and a line
 //! fixes no slope across itself). A plane whose RMS residual is over [`GroundRaysConfig::max_residual`] or whose
@@ -21,10 +21,11 @@
 //! centimetre of plane error is metres of range) and no farther than [`GroundRaysConfig::max_shift`] from where
 //! the point was, and the cell it lands in has a plane too (which is then used for a second, final intersection).
 //!
-//! Measured on the replay protocol (every other sweep withheld, full resolution, rigid ego-motion): KITTI-360
-//! CD 0.0653 → 0.0576 m², F@0.1 m 0.808 → 0.837 (30 % of the points re-cast); PandaSet (deskewed in the world
-//! frame, then moved into each sweep's frame: its points do not start at the origin) 0.0779 / 0.902 unchanged
-//! (0.2 % re-cast), where the same re-cast without the incidence gate loses (0.0831 / 0.867).
+//! Measured on the replay protocol (every other sweep withheld, full resolution, rigid ego-motion, 0.5 m cells):
+//! KITTI-360 CD 0.0597 → 0.0556 m², F@0.1 m 0.814 → 0.852 (1 m cells: F 0.839; planes from the nearer sweep
+//! alone: 0.843); PandaSet (deskewed in the world frame, then moved into each sweep's frame: its points do not
+//! start at the origin) 0.0763 / 0.902 unchanged (0.2 % re-cast), where the same re-cast without the incidence
+//! gate loses (0.0831 / 0.867).
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

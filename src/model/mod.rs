@@ -16,6 +16,7 @@ pub mod neurogauss;
 pub mod output;
 pub mod render;
 pub mod settings;
+pub mod settings_check;
 pub mod shared_flow;
 #[cfg(test)]
 pub(crate) mod test_scenes;
@@ -50,6 +51,9 @@ pub enum ModelError {
     OutsideWindow { t_ns: i64, start_ns: i64, end_ns: i64 },
     #[error("{0}")]
     Config(String),
+    /// The model panicked (a bug, or a setting no check refused); the engine caught it and reset the model.
+    #[error("the model panicked: {0}")]
+    Panicked(String),
 }
 
 /// What a fit did: its loss after each iteration (empty for models that do not iterate), its wall time, and

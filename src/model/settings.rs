@@ -59,7 +59,10 @@ impl ModelSettings {
                 .map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
             return Ok(config.model.settings);
         }
-        serde_yaml::from_str(&text).map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))
+        let settings: Self =
+            serde_yaml::from_str(&text).map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
+        settings.validate().map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
+        Ok(settings)
     }
 
     /// A fresh, unfitted model of the given kind.

@@ -252,6 +252,7 @@ impl UpsamplerConfig {
             c.model.settings = serde_yaml::from_value::<ModelSettings>(merged)
                 .map_err(|e| invalid("model_settings", e.to_string()))?;
         }
+        c.model.settings.validate().map_err(|e| invalid(&e.name, e.reason))?;
         Ok(c)
     }
 }

@@ -232,8 +232,26 @@ impl Upsampler {
     }
 
     /// Fits the queued job, if any, and returns the sweeps it produces (with released real sweeps in order).
+    ///
+    /// A model that panics does not take the engine down: the panic is caught, counted as a failed fit
+    /// ([`ModelError::Panicked`], with its message), the model is reset (its state may be half-updated) and the
+    /// window's real sweeps are released; the next window is fitted afresh.
     pub fn run_pending(&mut self) -> Result<Vec<Output>, ModelError> {
         let Some(job) = self.pending.take() else { return Ok(Vec::new()) };
+        let end = job.intervals.last().map(|iv| iv.1).expect("a job fills at least one interval");
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run_job(job))) {
+            Ok(result) => result,
+            Err(payload) => {
+                self.stats.fits_failed += 1;
+                self.fitted = None;
+                self.model.reset();
+                let _ = self.release_originals_up_to(Some(end));
+                Err(ModelError::Panicked(panic_message(payload.as_ref())))
+            }
+        }
+    }
+
+    fn run_job(&mut self, job: Job) -> Result<Vec<Output>, ModelError> {
         let end = job.intervals.last().map(|iv| iv.1).expect("a job fills at least one interval");
         let poses = self.window_poses(&job.window);
         let posed = poses.is_some();
@@ -387,4 +405,13 @@ impl Upsampler {
         }
         Some(Output { cloud, kind })
     }
+}
+
+/// The text a panic was raised with (`panic!("…")` gives a `&str` or a `String`).
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".to_string())
 }

@@ -68,7 +68,9 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
     };
     let output_lag =
         status.last_output_stamp.map(|t| format!("{:.3}", (ctx.now.as_nanos() - t.as_nanos()) as f64 * 1e-9));
-    let (level, message) = if status.last_error.is_some() && e.fits_failed > 0 {
+    let (level, message) = if status.stopped {
+        (DiagnosticStatus::ERROR, "the fitting worker has stopped: no more sweeps will be fitted".to_string())
+    } else if status.last_error.is_some() && e.fits_failed > 0 {
         (DiagnosticStatus::ERROR, format!("fits failing: {}", status.last_error.clone().unwrap_or_default()))
     } else if malformed > ctx.malformed_before {
         (DiagnosticStatus::WARN, format!("{} malformed inputs since the last report", malformed - ctx.malformed_before))

@@ -521,7 +521,7 @@ async fn serve(
     log.info(&format!(
         "shutting down: clouds_received={} malformed_inputs={} sweeps_in={} windows_fitted={} windows_skipped={} \
          synthetic_published={} originals_published={} queue_dropped={} publish_errors={} \
-         windows_with_tf_poses={}",
+         windows_with_tf_poses={} window_resets={}",
         receive.clouds.load(Ordering::Relaxed),
         receive.malformed.load(Ordering::Relaxed) + receive.malformed_triggers.load(Ordering::Relaxed),
         e.sweeps_in,
@@ -532,6 +532,7 @@ async fn serve(
         status.queue_dropped,
         status.publish_errors,
         e.windows_with_poses,
+        e.resets,
     ));
     cloud_task.abort();
     clock_task.abort();
@@ -550,10 +551,11 @@ async fn serve(
     while !worker.is_finished() && Instant::now() < deadline {
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
-    if worker.is_finished() {
-        let _ = worker.join();
-    }
+    let worker_died = worker.is_finished() && worker.join().is_err();
     node.stop_spinner();
+    if worker_died {
+        bail!("the fitting worker thread panicked; windows after that were not fitted");
+    }
     Ok(())
 }
 

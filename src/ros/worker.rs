@@ -72,6 +72,8 @@ pub struct WorkerStatus {
     pub tf_refused: u64,
     /// `/tf` messages dropped from a full queue.
     pub tf_dropped: u64,
+    /// The worker thread has ended (after a shutdown request, or because it died).
+    pub stopped: bool,
 }
 
 /// The state shared by the receive side, the worker and diagnostics.
@@ -219,6 +221,16 @@ pub fn spawn(
     std::thread::Builder::new()
         .name("upsampler-worker".into())
         .spawn(move || {
+            // Marks the worker stopped however the thread ends, a panic included (diagnostics then report ERROR).
+            struct Stopped(Arc<Shared>);
+            impl Drop for Stopped {
+                fn drop(&mut self) {
+                    if let Ok(mut status) = self.0.status.lock() {
+                        status.stopped = true;
+                    }
+                }
+            }
+            let _stopped = Stopped(shared.clone());
             let mut newest_received: Option<Instant> = None;
             let mut tf = fixed_frame.map(|fixed_frame| TfPoses {
                 fixed_frame,
