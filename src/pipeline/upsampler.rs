@@ -81,6 +81,9 @@ pub struct Upsampler {
     /// Stamps of the window the model was last fitted to (for `finish`).
     fitted: Option<Vec<Time>>,
     pending: Option<Job>,
+    /// Real sweeps released by a job that failed (its error was the return value): they go out first with the
+    /// next call's outputs, so a failed fit loses no real sweep.
+    carried: Vec<Output>,
     /// Real sweeps not yet released, oldest first.
     originals: VecDeque<Cloud>,
     /// Trigger stamps not yet served, in increasing order.
@@ -107,6 +110,7 @@ impl Upsampler {
             model,
             fitted: None,
             pending: None,
+            carried: Vec::new(),
             originals: VecDeque::new(),
             triggers: VecDeque::new(),
             poses: VecDeque::new(),
@@ -154,7 +158,7 @@ impl Upsampler {
     /// by a job that was skipped).
     pub fn accept(&mut self, sweep: Cloud) -> Vec<Output> {
         self.stats.sweeps_in += 1;
-        let mut out = Vec::new();
+        let mut out = std::mem::take(&mut self.carried);
         let admission = self.window.push(sweep.clone());
         match admission {
             Admission::Duplicate => self.stats.duplicates += 1,
@@ -234,18 +238,25 @@ impl Upsampler {
     /// Fits the queued job, if any, and returns the sweeps it produces (with released real sweeps in order).
     ///
     /// A model that panics does not take the engine down: the panic is caught, counted as a failed fit
-    /// ([`ModelError::Panicked`], with its message), the model is reset (its state may be half-updated) and the
-    /// window's real sweeps are released; the next window is fitted afresh.
+    /// ([`ModelError::Panicked`], with its message), the model is reset (its state may be half-updated), and the
+    /// window's real sweeps go out with the next call's outputs (as after any failed fit); the next window is
+    /// fitted afresh.
     pub fn run_pending(&mut self) -> Result<Vec<Output>, ModelError> {
-        let Some(job) = self.pending.take() else { return Ok(Vec::new()) };
+        let Some(job) = self.pending.take() else { return Ok(std::mem::take(&mut self.carried)) };
         let end = job.intervals.last().map(|iv| iv.1).expect("a job fills at least one interval");
         match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run_job(job))) {
-            Ok(result) => result,
+            Ok(Ok(outputs)) => {
+                let mut out = std::mem::take(&mut self.carried);
+                out.extend(outputs);
+                Ok(out)
+            }
+            Ok(Err(e)) => Err(e),
             Err(payload) => {
                 self.stats.fits_failed += 1;
                 self.fitted = None;
                 self.model.reset();
-                let _ = self.release_originals_up_to(Some(end));
+                let released = self.release_originals_up_to(Some(end));
+                self.carried.extend(released);
                 Err(ModelError::Panicked(panic_message(payload.as_ref())))
             }
         }
@@ -261,7 +272,8 @@ impl Upsampler {
             Err(e) => {
                 self.stats.fits_failed += 1;
                 self.fitted = None;
-                let _ = self.release_originals_up_to(Some(end));
+                let released = self.release_originals_up_to(Some(end));
+                self.carried.extend(released);
                 return Err(e);
             }
         };
