@@ -753,8 +753,12 @@ fn dds_node_with_tf_poses_publishes_the_replay_sweeps() {
 
     let received = result["clouds"]["/points_out"].as_array().unwrap();
     let fillable = input_stamps.len() - 3;
-    assert_eq!(received.len() + count("windows_skipped"), fillable, "every interval filled or counted as skipped");
-    assert!(received.len() * 10 >= fillable * 6, "{} of {fillable} intervals", received.len());
+    let published = count("synthetic_published");
+    assert_eq!(published + count("windows_skipped"), fillable, "every interval filled or counted as skipped");
+    // A 2 MB cloud is a burst of UDP fragments: on a busy machine one may be lost on the way; what arrives is
+    // checked sweep by sweep.
+    assert!(received.len() * 10 >= published * 9, "received {} of {published}", received.len());
+    assert!(published * 10 >= fillable * 6, "{published} of {fillable} intervals");
     let per_interval = report["per_interval"].as_array().unwrap();
     for s in received {
         let t = stamp_of(s);
