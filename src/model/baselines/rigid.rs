@@ -109,12 +109,11 @@ impl SceneModel for RigidEgoMotion {
         let ground = &self.config.ground_rays;
         if ground.enabled {
             let source = &fitted.sweeps[k].xyz;
-            let rays: Vec<[f32; 3]> = match &kept {
-                Some(kept) => kept.iter().map(|&i| source[i]).collect(),
-                None => source.clone(),
-            };
+            // The rays are the source points themselves; only a rendered subset needs its own copy.
+            let subset: Option<Vec<[f32; 3]>> = kept.as_ref().map(|kept| kept.iter().map(|&i| source[i]).collect());
+            let rays = subset.as_deref().unwrap_or(source);
             let other_motion = pose_at_t.inverse() * fitted.poses[other];
-            recast_ground(&mut xyz, &rays, &fitted.sweeps[other].xyz, &other_motion, ground);
+            recast_ground(&mut xyz, rays, &fitted.sweeps[other].xyz, &other_motion, ground);
         }
         Ok(match kept {
             Some(kept) => moved_subset(&fitted.sweeps[k], &kept, xyz, stamp),
