@@ -174,6 +174,7 @@ fn drop_self(knn: &KNearest) -> KNearest {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nn::gradcheck::{assert_gradient_close, Tolerance};
     use rand::{Rng, SeedableRng};
 
     fn random(n: usize, seed: u64) -> Vec<[f32; 3]> {
@@ -199,12 +200,14 @@ mod tests {
         assert!((0..60).all(|q| !knn.row(q).0.contains(&(q as u32))));
         let (_, grad) = smoothness(&flow, &knn);
         let mut f = |fl: &[[f32; 3]]| smoothness(fl, &knn).0;
-        for i in [0, 7, 33, 59] {
-            for (a, &g) in grad[i].iter().enumerate() {
-                let n = numeric(&mut f, &flow, i, a);
-                assert!((n - g).abs() < 2e-3, "[{i}][{a}] {n} vs {g}");
-            }
-        }
+        let checked = [0, 7, 33, 59];
+        let analytic: Vec<f32> = checked.iter().flat_map(|&i| grad[i]).collect();
+        let estimates: Vec<f64> = checked
+            .iter()
+            .flat_map(|&i| (0..3).map(move |a| (i, a)))
+            .map(|(i, a)| numeric(&mut f, &flow, i, a) as f64)
+            .collect();
+        assert_gradient_close("smoothness", &analytic, &estimates, Tolerance::F32);
     }
 
     #[test]
@@ -217,11 +220,13 @@ mod tests {
         assert!(loss.is_finite() && loss > 0.0);
         // Iterations after the first reuse the match, so the loss is a smooth function of the flow locally.
         let mut f = |fl: &[[f32; 3]]| losses.pass(1, 1, &frames[1], fl, 3, &frames[3]).0;
-        for i in [0, 11, 39] {
-            for (a, &g) in grad[i].iter().enumerate() {
-                let n = numeric(&mut f, &flow, i, a);
-                assert!((n - g).abs() < 3e-3, "[{i}][{a}] {n} vs {g}");
-            }
-        }
+        let checked = [0, 11, 39];
+        let analytic: Vec<f32> = checked.iter().flat_map(|&i| grad[i]).collect();
+        let estimates: Vec<f64> = checked
+            .iter()
+            .flat_map(|&i| (0..3).map(move |a| (i, a)))
+            .map(|(i, a)| numeric(&mut f, &flow, i, a) as f64)
+            .collect();
+        assert_gradient_close("window losses", &analytic, &estimates, Tolerance::F32);
     }
 }

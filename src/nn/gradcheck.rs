@@ -2,23 +2,34 @@
 //!
 //! The forward passes run in `f32`; the checks perturb one `f32` input at a time by ±`step`, evaluate a scalar loss
 //! accumulated in `f64` (typically [`weighted_sum`], L = Σ r ⊙ output with fixed random weights r), and compare the
-//! central difference with the analytic gradient under a mixed absolute/relative [`Tolerance`]. Networks with ReLU
-//! kinks use the piecewise variant, which also accepts a matching one-sided difference.
+//! central difference with the analytic gradient under a [`Tolerance`] that is relative per entry, with a floor
+//! relative to the whole gradient's size. Networks with ReLU kinks use the piecewise variant, which also accepts a
+//! matching one-sided difference.
 
-/// How far an analytic gradient may be from its finite-difference estimate: `|a − n| ≤ abs + rel · max(|a|, |n|)`.
+/// How far an analytic gradient may be from its finite-difference estimate:
+/// `|a − n| ≤ floor · scale + rel · max(|a|, |n|)`, where `scale` is the largest |entry| of the numeric gradient.
+///
+/// The floor scales with the gradient: an absolute floor would let an analytic gradient of zeros pass wherever
+/// the true gradient is small (a whole gradient of 1e-3 under a floor of 2e-3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tolerance {
-    pub abs: f64,
+    pub floor: f64,
     pub rel: f64,
 }
 
 impl Tolerance {
     /// Suits central differences with a step of about 1e-3 through a few `f32` layers.
-    pub const F32: Tolerance = Tolerance { abs: 2e-3, rel: 2e-2 };
+    pub const F32: Tolerance = Tolerance { floor: 2e-3, rel: 2e-2 };
 
-    pub fn accepts(&self, analytic: f64, numeric: f64) -> bool {
-        (analytic - numeric).abs() <= self.abs + self.rel * analytic.abs().max(numeric.abs())
+    /// Does `analytic` match `numeric`, in a gradient whose largest numeric entry is `scale`?
+    pub fn accepts(&self, analytic: f64, numeric: f64, scale: f64) -> bool {
+        (analytic - numeric).abs() <= self.floor * scale + self.rel * analytic.abs().max(numeric.abs())
     }
+}
+
+/// The largest finite |entry| of a numeric gradient (what [`Tolerance::floor`] is a fraction of).
+pub fn gradient_scale(numeric: impl IntoIterator<Item = f64>) -> f64 {
+    numeric.into_iter().filter(|v| v.is_finite()).fold(0.0, |m, v| m.max(v.abs()))
 }
 
 /// L = Σ weights ⊙ values, accumulated in `f64`: a loss whose gradient with respect to `values` is `weights`.
@@ -71,11 +82,12 @@ pub fn numeric_gradient_piecewise(x: &mut [f32], step: f32, mut loss: impl FnMut
 /// Panics unless every coordinate of `analytic` agrees with at least one of its three difference estimates.
 pub fn assert_piecewise_gradient_close(what: &str, analytic: &[f32], estimates: &[[f64; 3]], tolerance: Tolerance) {
     assert_eq!(analytic.len(), estimates.len(), "gradient lengths differ");
+    let scale = gradient_scale(estimates.iter().map(|e| e[1]));
     let bad: Vec<(usize, f64, [f64; 3])> = analytic
         .iter()
         .zip(estimates)
         .enumerate()
-        .filter(|&(_, (&a, e))| !e.iter().any(|&n| tolerance.accepts(f64::from(a), n)))
+        .filter(|&(_, (&a, e))| !e.iter().any(|&n| tolerance.accepts(f64::from(a), n, scale)))
         .map(|(i, (&a, &e))| (i, f64::from(a), e))
         .collect();
     assert!(
@@ -90,11 +102,12 @@ pub fn assert_piecewise_gradient_close(what: &str, analytic: &[f32], estimates: 
 /// The coordinates where `analytic` and `numeric` disagree beyond `tolerance`, as (index, analytic, numeric).
 pub fn mismatches(analytic: &[f32], numeric: &[f64], tolerance: Tolerance) -> Vec<(usize, f64, f64)> {
     assert_eq!(analytic.len(), numeric.len(), "gradient lengths differ");
+    let scale = gradient_scale(numeric.iter().copied());
     analytic
         .iter()
         .zip(numeric)
         .enumerate()
-        .filter(|&(_, (&a, &n))| !tolerance.accepts(f64::from(a), n))
+        .filter(|&(_, (&a, &n))| !tolerance.accepts(f64::from(a), n, scale))
         .map(|(i, (&a, &n))| (i, f64::from(a), n))
         .collect()
 }
@@ -140,6 +153,16 @@ mod tests {
         let mut x = vec![0.5f32];
         let estimates = numeric_gradient_piecewise(&mut x, 1e-3, |x| f64::from(x[0]).powi(2));
         assert_piecewise_gradient_close("square", &[2.0], &estimates, Tolerance::F32);
+    }
+
+    /// Issue #13: under the old absolute floor of 2e-3 a gradient of zeros passed for f = 1e-3 · Σ x².
+    #[test]
+    fn a_zero_gradient_fails_where_the_true_gradient_is_small() {
+        let mut x = vec![0.5f32, -0.75, 1.0];
+        let numeric = numeric_gradient(&mut x, 1e-3, |x| x.iter().map(|&v| 1e-3 * f64::from(v).powi(2)).sum());
+        assert_eq!(mismatches(&[0.0, 0.0, 0.0], &numeric, Tolerance::F32).len(), 3);
+        let analytic: Vec<f32> = x.iter().map(|&v| 2e-3 * v).collect();
+        assert!(mismatches(&analytic, &numeric, Tolerance::F32).is_empty());
     }
 
     #[test]

@@ -62,8 +62,8 @@ fn check_end_to_end(modules: Modules) {
         net.params_mut().values_mut().copy_from_slice(v);
         frame_loss(&mut net, points, &times, &r)
     });
-    // Tighter than `Tolerance::F32` in absolute terms: some Gaussian-feature gradients are ~1e-3 here.
-    let tolerance = Tolerance { abs: 4e-4, rel: 2e-2 };
+    // A tighter floor than `Tolerance::F32`: some Gaussian-feature gradients are ~1e-3 of the largest here.
+    let tolerance = Tolerance { floor: 4e-4, rel: 2e-2 };
     assert_piecewise_gradient_close(&format!("end to end {modules:?}"), &analytic, &numeric, tolerance);
 }
 
