@@ -26,6 +26,12 @@
     trigger_topic: ""
     # Message type of trigger_topic for the node (any type starting with a std_msgs/Header works offline).
     trigger_type: sensor_msgs/msg/Image
+    # Trigger stamps kept waiting for their interval (1..=100000); beyond this the oldest is dropped, counted
+    # as triggers_overflow in /diagnostics. 300 holds 10 s of a 30 Hz camera.
+    trigger_queue_depth: 300
+    # A trigger stamp further than this (s) from the newest sweep is refused, counted as triggers_out_of_span
+    # (another clock, or no interval the window can fill); 0.001..=86400.
+    trigger_span_s: 10.0
     # Also republish the real sweeps on the output, so it is one uniform stream in stamp order.
     # (`bag` ignores this: the originals are in the output bag already.)
     publish_originals: false

@@ -23,6 +23,12 @@
     trigger_topic: ""
     # Message type of trigger_topic (for the node).
     trigger_type: sensor_msgs/msg/Image
+    # Trigger stamps kept waiting for their interval (1..=100000); beyond this the oldest is dropped, counted
+    # as triggers_overflow in /diagnostics. 300 holds 10 s of a 30 Hz camera.
+    trigger_queue_depth: 300
+    # A trigger stamp further than this (s) from the newest sweep is refused, counted as triggers_out_of_span
+    # (another clock, or no interval the window can fill); 0.001..=86400.
+    trigger_span_s: 10.0
     # Republish the real sweeps so the output topic is one stream at the raised rate.
     publish_originals: true
     # Do not wait to fill edge intervals (live use).

@@ -91,6 +91,8 @@ fn a_bad_model_setting_is_refused_at_start_with_its_name_value_and_range() {
         ("model_settings.rigid.icp.voxel:=0", "'model_settings.rigid.icp.voxel': 0 must lie in (0, 100]"),
         ("model_settings.rigid.icp.voxel:=-1.5", "'model_settings.rigid.icp.voxel': -1.5 must lie in (0, 100]"),
         ("model_settings.neurogauss.gaussians:=0", "'model_settings.neurogauss.gaussians': 0 must lie in 1..=4096"),
+        ("trigger_queue_depth:=0", "'trigger_queue_depth': 0 is outside 1..=100000"),
+        ("trigger_span_s:=.nan", "'trigger_span_s': NaN is outside 0.001..=86400 s"),
     ] {
         let out = lidar_upsampler(&["node", "--ros-args", "-p", setting]);
         let stderr = String::from_utf8_lossy(&out.stderr);
@@ -119,4 +121,26 @@ fn a_bad_model_setting_is_refused_at_start_with_its_name_value_and_range() {
     assert!(!out.status.success(), "{stderr}");
     assert!(stderr.contains("model_settings.rigid.icp.voxel") && stderr.contains("(0, 100]"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+/// Issue #13: `play` refuses a playback or `/clock` rate that is not finite, not positive or absurdly high
+/// (`--clock inf` used to give a zero period and spin a core) before it opens the bag or creates a participant.
+#[test]
+fn play_refuses_rates_outside_their_range() {
+    let bag = data("pandaset-002");
+    for (args, shown) in [
+        (vec!["--clock", "inf"], "--clock inf: must lie in (0, 1000] Hz"),
+        (vec!["--clock", "0"], "--clock 0: must lie in (0, 1000] Hz"),
+        (vec!["--clock", "NaN"], "--clock NaN: must lie in (0, 1000] Hz"),
+        (vec!["--rate=-1"], "--rate -1: must lie in (0, 100]"),
+        (vec!["--rate", "1e9"], "--rate 1000000000: must lie in (0, 100]"),
+        (vec!["--delay", "inf"], "--delay inf: must lie in [0, 3600] s"),
+    ] {
+        let mut full = vec!["play", bag.to_str().unwrap()];
+        full.extend(&args);
+        let out = lidar_upsampler(&full);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?}: {stderr}");
+        assert!(stderr.contains(shown), "{args:?}: {stderr}");
+    }
 }

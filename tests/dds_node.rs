@@ -600,11 +600,14 @@ fn dds_cyclone_peer_drives_a_namespaced_node_on_sim_time() {
     assert!(status.success(), "node exit {status}:\n{}", node.log());
     assert!(took < Duration::from_secs(3), "SIGTERM shutdown took {took:?}");
 
-    // Runtime parameters: a live one applies, a read-only one and an invalid value are refused.
+    // Runtime parameters (from a participant of their own): a live one applies; read-only ones, values out of
+    // range and values of the wrong type are refused.
     let p = &result["params"];
     assert_eq!(p["publish_originals"][0]["successful"], true, "{p}");
-    assert_eq!(p["model"][0]["successful"], false, "{p}");
-    assert_eq!(p["upsample_factor_bad"][0]["successful"], false, "{p}");
+    for refused in ["model", "upsample_factor_bad", "output_rate_hz_bad", "upsample_factor_type", "trigger_span_s"] {
+        assert_eq!(p[refused][0]["successful"], false, "{refused}: {p}");
+    }
+    assert!(p["output_rate_hz_bad"][0]["reason"].as_str().unwrap().contains("output_rate_hz"), "{p}");
 
     let sweeps: Vec<i64> = result["sweeps"].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect();
     let triggers: Vec<i64> = result["triggers"].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect();
@@ -616,7 +619,11 @@ fn dds_cyclone_peer_drives_a_namespaced_node_on_sim_time() {
     let want: BTreeSet<i64> = triggers.iter().copied().filter(|&t| t >= sweeps[1] && t < sweeps[n - 2]).collect();
     let synthetic: BTreeSet<i64> = stamps.iter().copied().filter(|s| !sweeps.contains(s)).collect();
     assert_eq!(synthetic, want, "synthetic stamps are the trigger stamps inside the filled intervals");
-    assert!(received.iter().all(|m| m["frame_id"] == "lidar" && m["point_step"] == 16));
+    // Only well-formed sweeps go out: the layout and size of the real ones (2000 points of x y z intensity).
+    assert!(received.iter().all(|m| m["frame_id"] == "lidar"
+        && m["point_step"] == 16
+        && m["width"].as_u64().unwrap() * m["height"].as_u64().unwrap() == 2000
+        && m["data_len"] == 32_000));
     // publish_originals switched on at runtime: real sweeps appear, only after the switch.
     let on_at = p["originals_on_at_ns"].as_i64().unwrap();
     let originals: Vec<i64> = stamps.iter().copied().filter(|s| sweeps.contains(s)).collect();
@@ -633,13 +640,26 @@ fn dds_cyclone_peer_drives_a_namespaced_node_on_sim_time() {
     let dstamps: Vec<i64> = diags.iter().map(stamp_of).collect();
     assert!(dstamps.iter().all(|&s| s >= sim0 && s <= sim_end), "diagnostics stamped with sim time: {dstamps:?}");
     assert!(dstamps.windows(2).all(|w| w[1] - w[0] >= 900_000_000), "1 Hz on the sim clock: {dstamps:?}");
-    let malformed: u64 = diags
-        .iter()
-        .map(|d| d["status"][0]["values"]["malformed_inputs"].as_str().unwrap().parse::<u64>().unwrap())
-        .max()
-        .unwrap();
-    let sent = result["malformed_sent"].as_u64().unwrap();
+    let counter = |key: &str| -> u64 {
+        diags
+            .iter()
+            .filter_map(|d| d["status"][0]["values"][key].as_str().map(|v| v.parse::<u64>().unwrap()))
+            .max()
+            .unwrap_or(0)
+    };
+    let malformed = counter("malformed_inputs");
+    let absurd = &result["absurd_triggers"];
+    let sent = result["malformed_sent"].as_u64().unwrap() + absurd["malformed_triggers"].as_u64().unwrap();
     assert_eq!(malformed, sent, "malformed inputs counted");
+    // Every rejection counted by kind: each codec error, undecodable samples, empty and all-NaN clouds, and
+    // the triggers from no sane clock (an hour ahead, 2038: out of span; nanosec ≥ 10⁹: malformed).
+    for (kind, n) in result["malformed_kinds"].as_object().unwrap() {
+        let key = if kind == "empty" { "empty_dropped".to_string() } else { format!("malformed_{kind}") };
+        assert_eq!(counter(&key), n.as_u64().unwrap(), "{key}");
+    }
+    for (key, n) in absurd.as_object().unwrap() {
+        assert_eq!(counter(key), n.as_u64().unwrap(), "{key}");
+    }
     eprintln!(
         "scenario: {} sweeps, {} triggers → {} synthetic + {} originals out; {} diagnostics; {malformed}/{sent} malformed counted; params {p}",
         sweeps.len(),

@@ -27,6 +27,7 @@ fn midpoint_scores(settings: ModelSettings) -> Vec<(f64, f64, f64)> {
         model: ModelConfig { kind: ModelKind::Rigid, settings },
         schedule: Schedule::Factor(2),
         output: OutputConfig { publish_originals: false, fill_edges: true },
+        ..Default::default()
     });
     let mut out = Vec::new();
     for sweep in &inputs {

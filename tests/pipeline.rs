@@ -4,7 +4,8 @@
 use lidar_upsampler::cloud::{Cloud, Time};
 use lidar_upsampler::model::ModelKind;
 use lidar_upsampler::pipeline::{
-    Interval, ModelConfig, Output, OutputConfig, OutputKind, Schedule, Upsampler, UpsamplerConfig, WindowConfig,
+    Interval, ModelConfig, Output, OutputConfig, OutputKind, Schedule, TriggerConfig, Upsampler, UpsamplerConfig,
+    WindowConfig,
 };
 
 const PERIOD_MS: i64 = 100;
@@ -19,6 +20,7 @@ fn config(schedule: Schedule, interval: Interval, publish_originals: bool, fill_
         model: ModelConfig { kind: ModelKind::Nearest, ..Default::default() },
         schedule,
         output: OutputConfig { publish_originals, fill_edges },
+        ..Default::default()
     }
 }
 
@@ -91,9 +93,39 @@ fn triggers_get_one_sweep_each_inside_filled_intervals() {
         engine.accept_trigger(Time::from_nanos(t * 1_000_000));
     }
     let out = run(&mut engine, (0..6).map(sweep));
-    // Filled intervals: [100, 200), [200, 300), [300, 400). The trigger at 980 is never reached.
+    // Filled intervals: [100, 200), [200, 300), [300, 400). The trigger at 980 is never reached: at the end
+    // it counts as dropped too, with the one before the first interval.
     assert_eq!(stamps_ms(&out, OutputKind::Synthetic), vec![120, 170, 200, 260]);
-    assert_eq!(engine.stats().triggers_dropped, 1);
+    assert_eq!(engine.stats().triggers_dropped, 2);
+    assert_eq!(engine.queued_triggers(), 0);
+}
+
+/// Issue #13: the trigger queue is bounded. A camera publishing while no LiDAR does keeps only the newest
+/// `queue_depth` stamps (the rest counted as overflow); once sweeps arrive, a stamp further than `span_s` from
+/// the newest sweep is refused and counted, and the stamps kept are still served.
+#[test]
+fn the_trigger_queue_keeps_the_newest_stamps_and_refuses_stamps_from_another_clock() {
+    let mut c = config(Schedule::Trigger, Interval::Middle, false, false);
+    c.triggers = TriggerConfig { queue_depth: 4, span_s: 1.0 };
+    let mut engine = Upsampler::new(c);
+    // Ten camera frames before any sweep: 10, 20, …, 100 ms, then 110..=190 ms of the first intervals.
+    for t in (1..=10).map(|i| i * 10) {
+        engine.accept_trigger(Time::from_nanos(t * 1_000_000));
+    }
+    assert_eq!((engine.queued_triggers(), engine.stats().triggers_overflow), (4, 6));
+    let mut out = engine.push_sweep(sweep(0)).unwrap();
+    // An hour ahead of the sweeps, and an hour behind: refused.
+    engine.accept_trigger(Time::from_nanos(3_600_000_000_000));
+    engine.accept_trigger(Time::from_nanos(-3_600_000_000_000));
+    assert_eq!(engine.stats().triggers_out_of_span, 2);
+    for t in [130, 150] {
+        engine.accept_trigger(Time::from_nanos(t * 1_000_000));
+    }
+    out.extend(run(&mut engine, (1..5).map(sweep)));
+    // Kept 70, 80, 90, 100; 130 and 150 push 70 and 80 out. 90 lies before the first filled interval
+    // [100, 200) (late); 100, 130 and 150 get their sweeps.
+    assert_eq!(stamps_ms(&out, OutputKind::Synthetic), vec![100, 130, 150]);
+    assert_eq!((engine.stats().triggers_overflow, engine.stats().triggers_dropped), (8, 1));
 }
 
 #[test]

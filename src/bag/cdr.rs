@@ -151,6 +151,19 @@ mod tests {
     }
 
     #[test]
+    fn a_stamp_with_nanosec_of_a_second_or_more_is_refused() {
+        let mut bad = cloud();
+        bad.header.stamp = Time { sec: 5, nanosec: 1_000_000_000 };
+        let err = decode_point_cloud2(&serialize(&bad)).unwrap_err().to_string();
+        assert!(err.contains("nanosec must be below 10^9"), "{err}");
+        let mut tf = tf();
+        tf.transforms[0].header.stamp = Time { sec: 5, nanosec: u32::MAX };
+        assert!(decode_tf_message(&serialize(&tf)).is_err());
+        bad.header.stamp = Time { sec: 5, nanosec: 999_999_999 };
+        assert_eq!(decode_point_cloud2(&serialize(&bad)).unwrap().header.stamp, Time::new(5, 999_999_999));
+    }
+
+    #[test]
     fn big_endian_payloads_are_read() {
         let mut payload = vec![0x00, 0x00, 0x00, 0x00];
         payload.extend_from_slice(&[0x00, 0x00, 0x00, 0x05, 0x00, 0x00, 0x00, 0x06]);

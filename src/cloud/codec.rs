@@ -44,6 +44,24 @@ pub enum CodecError {
     DataLength { actual: usize, expected: u64, row_step: u32, height: u32 },
 }
 
+impl CodecError {
+    /// A short stable name of the kind of problem, for counters (`/diagnostics` keys `malformed_<kind>`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            CodecError::UnknownDatatype { .. } => "unknown_datatype",
+            CodecError::ZeroCount { .. } => "zero_count",
+            CodecError::DuplicateField { .. } => "duplicate_field",
+            CodecError::FieldPastPointStep { .. } => "field_past_point_step",
+            CodecError::MissingCoordinate(_) => "missing_coordinate",
+            CodecError::CoordinateCount { .. } => "coordinate_count",
+            CodecError::SizeOverflow { .. } => "size_overflow",
+            CodecError::ZeroPointStep { .. } => "zero_point_step",
+            CodecError::RowStepTooSmall { .. } => "row_step_too_small",
+            CodecError::DataLength { .. } => "data_length",
+        }
+    }
+}
+
 /// What decoding noticed besides the cloud itself.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct DecodeReport {

@@ -6,11 +6,31 @@
 
 use serde::{Deserialize, Serialize};
 
-/// `builtin_interfaces/msg/Time`.
+/// `builtin_interfaces/msg/Time`. A decoded stamp has `nanosec < 10⁹` (a message with a larger one is refused:
+/// its ordering and its nanosecond count would disagree).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(try_from = "WireTime")]
 pub struct Time {
     pub sec: i32,
     pub nanosec: u32,
+}
+
+/// `Time` as it arrives, before its `nanosec` is checked.
+#[derive(Deserialize)]
+struct WireTime {
+    sec: i32,
+    nanosec: u32,
+}
+
+impl TryFrom<WireTime> for Time {
+    type Error = String;
+
+    fn try_from(t: WireTime) -> Result<Self, Self::Error> {
+        if t.nanosec >= 1_000_000_000 {
+            return Err(format!("stamp {} s {} ns: nanosec must be below 10^9", t.sec, t.nanosec));
+        }
+        Ok(Time { sec: t.sec, nanosec: t.nanosec })
+    }
 }
 
 impl Time {

@@ -14,6 +14,7 @@ pub fn engine_config(kind: ModelKind, settings: &ModelSettings, factor: u32) -> 
         model: ModelConfig { kind, settings: settings.clone() },
         schedule: Schedule::Factor(factor),
         output: OutputConfig { publish_originals: false, fill_edges: true },
+        ..Default::default()
     }
 }
 

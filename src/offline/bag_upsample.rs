@@ -10,6 +10,7 @@
 //! Where the recording's `/tf` gives the sensor frame's pose at a sweep, it goes into the engine with the sweep
 //! (ego-motion from `/tf` instead of registration for windows whose four sweeps all have one).
 
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -72,10 +73,10 @@ pub fn upsample_bag(
     synthetic_topic.name = output_topic.clone();
     writer.add_topic_like(&synthetic_topic)?;
 
-    let mut engine = Upsampler::new(resolved.engine.clone());
-    for &stamp in &triggers {
-        engine.accept_trigger(stamp);
-    }
+    let engine = Upsampler::new(resolved.engine.clone());
+    let trigger_count = triggers.len() as u64;
+    let mut sorted_triggers = triggers;
+    sorted_triggers.sort_unstable();
     let mut run = Run {
         writer,
         buffer: ReorderBuffer::new(),
@@ -91,10 +92,11 @@ pub fn upsample_bag(
         last_read: None,
         sweeps_total: cloud_topic.message_count,
         poses: None,
+        triggers: sorted_triggers.into(),
     };
     match run.copy_and_upsample(&reader, &mut progress) {
         Ok(()) => {
-            let report = run.report(options, &resolved, triggers.len() as u64, start.elapsed());
+            let report = run.report(options, &resolved, trigger_count, start.elapsed());
             run.writer.finish()?;
             Ok(report)
         }
@@ -137,6 +139,9 @@ struct Run {
     sweeps_total: u64,
     /// The sensor's poses from the recording's `/tf` (read at the first sweep, once its frame is known).
     poses: Option<Vec<(crate::cloud::Time, nalgebra::Isometry3<f64>)>>,
+    /// The trigger topic's stamps not yet given to the engine, in increasing order. Each goes in just before
+    /// the first sweep later than it, as a live node would see it, so the engine's trigger queue stays short.
+    triggers: VecDeque<crate::cloud::Time>,
 }
 
 impl Run {
@@ -157,6 +162,9 @@ impl Run {
                 self.messages_copied += 1;
             }
             self.flush_to_watermark()?;
+        }
+        while let Some(t) = self.triggers.pop_front() {
+            self.engine.accept_trigger(t);
         }
         let outputs = self.engine.finish();
         self.take_outputs(outputs)?;
@@ -181,6 +189,10 @@ impl Run {
         }
         if let Some((t, pose)) = pose_near(self.poses.as_deref().unwrap_or_default(), cloud.stamp) {
             self.engine.accept_pose(t, pose);
+        }
+        while let Some(t) = self.triggers.front().copied().filter(|&t| t < cloud.stamp) {
+            self.triggers.pop_front();
+            self.engine.accept_trigger(t);
         }
         let before = self.engine.stats().clone();
         let outputs = self.engine.push_sweep(cloud);
@@ -282,7 +294,9 @@ impl Run {
             windows_fitted: stats.windows_fitted,
             fits_failed: stats.fits_failed,
             triggers,
-            triggers_dropped: stats.triggers_dropped,
+            // Every trigger that produced no sweep: before the first interval, after the last, outside the span
+            // from the sweeps, or dropped from a full queue.
+            triggers_dropped: stats.triggers_dropped + stats.triggers_out_of_span + stats.triggers_overflow,
             fit_ms_median: median_ms(&self.fit_times),
             wall_s: wall.as_secs_f64(),
             synthetic_stamps_ns: self.synthetic_stamps_ns.clone(),

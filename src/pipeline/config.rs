@@ -1,4 +1,5 @@
-//! `UpsamplerConfig`: everything the engine needs, in groups (window, model, schedule, output) with defaults.
+//! `UpsamplerConfig`: everything the engine needs, in groups (window, model, schedule, output, triggers) with
+//! defaults.
 //! The node maps its ROS parameters onto it, `bag` and `demo` their flags; all read the same YAML shape.
 
 use serde::{Deserialize, Serialize};
@@ -31,6 +32,30 @@ pub struct OutputConfig {
     pub fill_edges: bool,
 }
 
+/// Bounds on the trigger stamps waiting for their interval (trigger mode). A camera that publishes while no
+/// LiDAR does, or stamps from another clock, must not grow the queue without end.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TriggerConfig {
+    /// Trigger stamps kept at most; a new one beyond this drops the oldest (counted as `triggers_overflow`).
+    /// The default holds 10 s of a 30 Hz camera.
+    pub queue_depth: usize,
+    /// A trigger stamp further than this (s) from the newest sweep's stamp is refused (counted as
+    /// `triggers_out_of_span`): it belongs to another clock or to no interval the window can fill.
+    pub span_s: f64,
+}
+
+/// Allowed `TriggerConfig::queue_depth`.
+pub const TRIGGER_QUEUE_RANGE: std::ops::RangeInclusive<usize> = 1..=100_000;
+/// Allowed `TriggerConfig::span_s` (s).
+pub const TRIGGER_SPAN_RANGE: std::ops::RangeInclusive<f64> = 0.001..=86_400.0;
+
+impl Default for TriggerConfig {
+    fn default() -> Self {
+        Self { queue_depth: 300, span_s: 10.0 }
+    }
+}
+
 /// The engine's configuration.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -39,4 +64,5 @@ pub struct UpsamplerConfig {
     pub model: ModelConfig,
     pub schedule: Schedule,
     pub output: OutputConfig,
+    pub triggers: TriggerConfig,
 }

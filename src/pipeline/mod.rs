@@ -8,7 +8,7 @@ pub mod tf_buffer;
 pub mod upsampler;
 pub mod window;
 
-pub use config::{ModelConfig, OutputConfig, UpsamplerConfig};
+pub use config::{ModelConfig, OutputConfig, TriggerConfig, UpsamplerConfig};
 pub use params::{ParamError, Parameters};
 pub use schedule::Schedule;
 pub use upsampler::{Output, OutputKind, Upsampler, UpsamplerStats};

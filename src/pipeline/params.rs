@@ -4,7 +4,8 @@
 //!
 //! Engine parameters (see `config/default.yaml` for the commented list):
 //! `model`, `interval`, `max_gap_s`, `upsample_factor`, `output_rate_hz`, `trigger_topic` (non-empty selects
-//! trigger mode; `trigger_type` says its message type), `publish_originals`, `fill_edges`, and
+//! trigger mode; `trigger_type` says its message type; `trigger_queue_depth` and `trigger_span_s` bound the
+//! stamps waiting for their interval), `publish_originals`, `fill_edges`, and
 //! `model_settings.<kind>.<…>` for the model's own settings (the YAML of `ModelSettings`, flattened).
 //! Precedence of the schedule: a trigger topic, else `output_rate_hz > 0`, else `upsample_factor`.
 
@@ -176,7 +177,7 @@ impl Parameters {
 }
 
 /// The engine parameters this module reads; others (topics, QoS, …) belong to the door that runs the engine.
-pub const ENGINE_PARAMETERS: [&str; 9] = [
+pub const ENGINE_PARAMETERS: [&str; 11] = [
     "model",
     "interval",
     "max_gap_s",
@@ -184,6 +185,8 @@ pub const ENGINE_PARAMETERS: [&str; 9] = [
     "output_rate_hz",
     "trigger_topic",
     "trigger_type",
+    "trigger_queue_depth",
+    "trigger_span_s",
     "publish_originals",
     "fill_edges",
 ];
@@ -239,6 +242,22 @@ impl UpsamplerConfig {
                 other => other,
             },
         };
+        if let Some(depth) = params.i64("trigger_queue_depth")? {
+            let range = super::config::TRIGGER_QUEUE_RANGE;
+            c.triggers.queue_depth = usize::try_from(depth).ok().filter(|d| range.contains(d)).ok_or_else(|| {
+                invalid("trigger_queue_depth", format!("{depth} is outside {}..={}", range.start(), range.end()))
+            })?;
+        }
+        if let Some(span) = params.f64("trigger_span_s")? {
+            let range = super::config::TRIGGER_SPAN_RANGE;
+            if !range.contains(&span) {
+                return Err(invalid(
+                    "trigger_span_s",
+                    format!("{span} is outside {}..={} s", range.start(), range.end()),
+                ));
+            }
+            c.triggers.span_s = span;
+        }
         if let Some(on) = params.bool("publish_originals")? {
             c.output.publish_originals = on;
         }

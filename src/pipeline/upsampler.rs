@@ -55,8 +55,12 @@ pub struct UpsamplerStats {
     pub fits_failed: u64,
     pub synthetic_out: u64,
     pub originals_out: u64,
-    /// Triggers older than any interval still to be filled.
+    /// Triggers older than any interval still to be filled, or left after the last one at `finish`.
     pub triggers_dropped: u64,
+    /// Triggers dropped, oldest first, because the queue held `triggers.queue_depth` already.
+    pub triggers_overflow: u64,
+    /// Triggers refused because their stamp lay more than `triggers.span_s` from the newest sweep.
+    pub triggers_out_of_span: u64,
     /// Outputs dropped because they would not have increased the output stamp.
     pub outputs_dropped: u64,
     pub last_fit: Option<Duration>,
@@ -223,16 +227,36 @@ impl Upsampler {
     }
 
     /// Queues a trigger stamp (trigger mode): a synthetic sweep at that stamp is produced by the job whose
-    /// interval contains it.
+    /// interval contains it. A stamp at or before the last output is late (`triggers_dropped`); one further than
+    /// `triggers.span_s` from the newest sweep is refused (`triggers_out_of_span`); the queue keeps at most
+    /// `triggers.queue_depth` stamps, dropping the oldest (`triggers_overflow`). Before the first sweep there is
+    /// no reference for the span, and only the queue bounds what is kept.
     pub fn accept_trigger(&mut self, stamp: Time) {
         if self.last_output.is_some_and(|last| stamp <= last) {
             self.stats.triggers_dropped += 1;
             return;
         }
-        let at = self.triggers.partition_point(|&t| t < stamp);
-        if self.triggers.get(at) != Some(&stamp) {
-            self.triggers.insert(at, stamp);
+        if let Some(newest) = self.window.newest_stamp() {
+            let span_ns = self.config.triggers.span_s * 1e9;
+            if ((stamp.as_nanos() - newest.as_nanos()) as f64).abs() > span_ns {
+                self.stats.triggers_out_of_span += 1;
+                return;
+            }
         }
+        let at = self.triggers.partition_point(|&t| t < stamp);
+        if self.triggers.get(at) == Some(&stamp) {
+            return;
+        }
+        self.triggers.insert(at, stamp);
+        while self.triggers.len() > self.config.triggers.queue_depth.max(1) {
+            self.triggers.pop_front();
+            self.stats.triggers_overflow += 1;
+        }
+    }
+
+    /// Trigger stamps waiting for their interval.
+    pub fn queued_triggers(&self) -> usize {
+        self.triggers.len()
     }
 
     /// Fits the queued job, if any, and returns the sweeps it produces (with released real sweeps in order).
@@ -315,6 +339,9 @@ impl Upsampler {
             }
         }
         out.extend(self.finish_stream());
+        // No interval is left to serve the triggers still queued (they lie after the last sweep).
+        self.stats.triggers_dropped += self.triggers.len() as u64;
+        self.triggers.clear();
         Ok(out)
     }
 
@@ -350,12 +377,11 @@ impl Upsampler {
         }
         // Live, before the first fit: the first interval filled starts at the window's second (middle) or
         // third (latest) sweep, so sweeps before that can go out now.
-        let sweeps = self.window.sweeps();
         let first_filled = match self.config.window.interval {
             Interval::Middle => 1,
             Interval::Latest => 2,
         };
-        sweeps.get(first_filled).map(|c| Time::from_nanos(c.stamp.as_nanos() - 1))
+        self.window.stamps().get(first_filled).map(|t| Time::from_nanos(t.as_nanos() - 1))
     }
 
     /// Predicts the scheduled sweeps in (a, b) (trigger stamps in [a, b)), then releases real sweeps up to b.

@@ -10,7 +10,7 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
-use crate::cloud::Cloud;
+use crate::cloud::{Cloud, Time};
 use crate::model::WINDOW_LEN;
 
 /// A step longer than this many recent periods (and than `max_gap_s`) is a gap.
@@ -97,6 +97,16 @@ impl SweepWindow {
     /// The sweeps, oldest first.
     pub fn sweeps(&self) -> Vec<Cloud> {
         self.sweeps.iter().cloned().collect()
+    }
+
+    /// The sweeps' stamps, oldest first (no copy of the clouds).
+    pub fn stamps(&self) -> Vec<Time> {
+        self.sweeps.iter().map(|c| c.stamp).collect()
+    }
+
+    /// The newest sweep's stamp.
+    pub fn newest_stamp(&self) -> Option<Time> {
+        self.sweeps.back().map(|c| c.stamp)
     }
 
     pub fn clear(&mut self) {

@@ -44,8 +44,8 @@ pub fn run_node_command(args: &NodeArgs) -> anyhow::Result<()> {
 }
 
 pub fn run_play_command(args: &PlayArgs) -> anyhow::Result<()> {
-    if !(args.delay >= 0.0 && args.delay.is_finite()) {
-        anyhow::bail!("--delay must be >= 0");
+    if !(args.delay >= 0.0 && args.delay <= super::play::MAX_DELAY_S) {
+        anyhow::bail!("--delay {}: must lie in [0, {}] s", args.delay, super::play::MAX_DELAY_S);
     }
     super::play::run(&PlayOptions {
         bag: args.bag.clone(),

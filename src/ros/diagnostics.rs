@@ -1,7 +1,9 @@
 //! `/diagnostics`: one `diagnostic_msgs/DiagnosticStatus` per period describing the upsampler — fit time, final
 //! loss, window state, queue depth, skipped windows, malformed inputs, latency and output lag.
 
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
+use std::sync::Mutex;
 
 use super::msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use super::worker::WorkerStatus;
@@ -18,6 +20,17 @@ pub struct ReceiveStats {
     pub malformed_transforms: AtomicU64,
     /// Stamp of the newest cloud received (ns), `i64::MIN` before the first.
     pub last_input_ns: AtomicI64,
+    /// Malformed clouds and triggers by kind (`undecodable` for a sample that is not the message type at all,
+    /// else [`crate::cloud::CodecError::kind`]). The kinds are a fixed set, so the map stays small.
+    pub malformed_kinds: Mutex<BTreeMap<&'static str, u64>>,
+}
+
+impl ReceiveStats {
+    /// Counts a malformed cloud of this kind.
+    pub fn count_malformed(&self, kind: &'static str) {
+        self.malformed.fetch_add(1, Ordering::Relaxed);
+        *self.malformed_kinds.lock().expect("kinds lock").entry(kind).or_default() += 1;
+    }
 }
 
 impl Default for ReceiveStats {
@@ -29,6 +42,7 @@ impl Default for ReceiveStats {
             malformed_triggers: AtomicU64::new(0),
             malformed_transforms: AtomicU64::new(0),
             last_input_ns: AtomicI64::new(i64::MIN),
+            malformed_kinds: Mutex::new(BTreeMap::new()),
         }
     }
 }
@@ -85,7 +99,7 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
         i64::MIN => "-".to_string(),
         ns => format!("{:.6}", ns as f64 * 1e-9),
     };
-    let values = vec![
+    let mut values = vec![
         kv("model", ctx.model),
         kv("schedule", &ctx.schedule),
         kv("window_state", window_state),
@@ -95,6 +109,10 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
         kv("clouds_received", ctx.receive.clouds.load(Ordering::Relaxed)),
         kv("malformed_inputs", malformed),
         kv("triggers_received", ctx.receive.triggers.load(Ordering::Relaxed)),
+        kv("malformed_triggers", ctx.receive.malformed_triggers.load(Ordering::Relaxed)),
+        kv("triggers_late", e.triggers_dropped),
+        kv("triggers_overflow", e.triggers_overflow + status.triggers_overflow),
+        kv("triggers_out_of_span", e.triggers_out_of_span),
         kv("duplicates_dropped", e.duplicates),
         kv("out_of_order_dropped", e.out_of_order),
         kv("window_resets", e.resets),
@@ -117,7 +135,10 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
         kv("max_latency_ms", opt(status.max_latency.map(|d| format!("{:.1}", d.as_secs_f64() * 1e3)))),
         kv("output_lag_s", opt(output_lag)),
         kv("last_input_stamp", last_input),
+        kv("empty_dropped", e.empty),
     ];
+    let kinds = ctx.receive.malformed_kinds.lock().expect("kinds lock").clone();
+    values.extend(kinds.into_iter().map(|(kind, n)| kv(&format!("malformed_{kind}"), n)));
     DiagnosticArray {
         header: Header { stamp: ctx.now, frame_id: String::new() },
         status: vec![DiagnosticStatus {

@@ -247,7 +247,7 @@ async fn serve(
     let diagnostics_topic = resolver.resolve("/diagnostics")?;
     let clock_topic = resolver.resolve("/clock")?;
 
-    let shared = Shared::new(resolved.node.queue_depth);
+    let shared = Shared::new(resolved.node.queue_depth, resolved.engine.triggers.queue_depth);
     let live = Arc::new(LiveParams {
         started: AtomicBool::new(false),
         current: Mutex::new(params),
@@ -390,12 +390,15 @@ async fn serve(
                         rx_shared.push(Event::Sweep { cloud, received: Instant::now() });
                         None
                     }
-                    Err(e) => Some(format!("malformed PointCloud2 (stamp {:.3}): {e}", msg.header.stamp.as_secs_f64())),
+                    Err(e) => Some((
+                        e.kind(),
+                        format!("malformed PointCloud2 (stamp {:.3}): {e}", msg.header.stamp.as_secs_f64()),
+                    )),
                 },
-                Err(e) => Some(format!("undecodable message on points_in: {e:?}")),
+                Err(e) => Some(("undecodable", format!("undecodable message on points_in: {e:?}"))),
             };
-            if let Some(problem) = problem {
-                rx_stats.malformed.fetch_add(1, Ordering::Relaxed);
+            if let Some((kind, problem)) = problem {
+                rx_stats.count_malformed(kind);
                 if let Some(m) = limit.check(&problem) {
                     rx_log.warn(&m);
                 }

@@ -33,6 +33,8 @@ fn ranges(name: &str) -> (Vec<raw::FloatingPointRange>, Vec<raw::IntegerRange>) 
         "output_rate_hz" => (f(0.0, 1000.0), vec![]),
         "input_qos_depth" | "output_qos_depth" | "queue_depth" => (vec![], i(1, 10_000)),
         "diagnostics_period_s" => (f(0.001, 3600.0), vec![]),
+        "trigger_queue_depth" => (vec![], i(1, 100_000)),
+        "trigger_span_s" => (f(0.001, 86_400.0), vec![]),
         _ => (vec![], vec![]),
     }
 }

@@ -68,6 +68,18 @@ pub fn specs() -> Vec<ParamSpec> {
             false,
         ),
         spec(
+            "trigger_queue_depth",
+            Integer(d.triggers.queue_depth as i64),
+            "trigger stamps kept waiting for their interval; the oldest are dropped beyond this (1..=100000)",
+            false,
+        ),
+        spec(
+            "trigger_span_s",
+            Double(d.triggers.span_s),
+            "trigger stamps further than this (s) from the newest sweep are refused (0.001..=86400)",
+            false,
+        ),
+        spec(
             "publish_originals",
             Boolean(d.output.publish_originals),
             "republish the real sweeps so points_out is one uniform stream",

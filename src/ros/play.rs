@@ -54,11 +54,36 @@ pub struct PlayOptions {
     pub max_loops: Option<u64>,
 }
 
+/// The largest playback speed factor `--rate` accepts.
+pub const MAX_RATE: f64 = 100.0;
+/// The largest `/clock` rate `--clock` accepts (Hz): a period under 1 ms would only spin the player.
+pub const MAX_CLOCK_HZ: f64 = 1000.0;
+/// The longest `--delay` (s).
+pub const MAX_DELAY_S: f64 = 3600.0;
+
+impl PlayOptions {
+    /// Refuses a rate, `/clock` rate or delay outside its range (NaN and infinity included), naming the option,
+    /// the value and the range.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if !(self.rate > 0.0 && self.rate <= MAX_RATE) {
+            bail!("--rate {}: must lie in (0, {MAX_RATE}]", self.rate);
+        }
+        if let Some(hz) = self.clock_hz {
+            if !(hz > 0.0 && hz <= MAX_CLOCK_HZ) {
+                bail!("--clock {hz}: must lie in (0, {MAX_CLOCK_HZ}] Hz");
+            }
+        }
+        let delay = self.delay.as_secs_f64();
+        if delay > MAX_DELAY_S {
+            bail!("--delay {delay}: must lie in [0, {MAX_DELAY_S}] s");
+        }
+        Ok(())
+    }
+}
+
 /// Plays the bag; returns when done or on SIGINT/SIGTERM.
 pub fn run(options: &PlayOptions) -> anyhow::Result<()> {
-    if !(options.rate > 0.0 && options.rate.is_finite()) {
-        bail!("--rate must be > 0");
-    }
+    options.validate()?;
     let bag = BagReader::open(&options.bag)?;
     let topics: Vec<String> = if options.topics.is_empty() {
         bag.topics().iter().map(|t| t.name.clone()).collect()
@@ -127,7 +152,7 @@ async fn play(bag: &BagReader, topics: &[String], options: &PlayOptions, env: &D
     };
     tokio::time::sleep(options.delay).await;
 
-    let clock_period = options.clock_hz.map(|hz| Duration::from_secs_f64(1.0 / hz.max(0.1)));
+    let clock_period = options.clock_hz.map(|hz| Duration::from_secs_f64(1.0 / hz));
     let mut pass = 0u64;
     loop {
         pass += 1;

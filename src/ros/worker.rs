@@ -32,9 +32,6 @@ pub enum Event {
     },
 }
 
-/// Trigger stamps kept at most (a trigger topic much faster than the fits).
-const MAX_QUEUED_TRIGGERS: usize = 10_000;
-
 /// `/tf` messages queued at most while a fit runs (10 s of a 100 Hz publisher); later ones are dropped, counted.
 const MAX_QUEUED_TRANSFORMS: usize = 1_000;
 
@@ -72,6 +69,8 @@ pub struct WorkerStatus {
     pub tf_refused: u64,
     /// `/tf` messages dropped from a full queue.
     pub tf_dropped: u64,
+    /// Trigger stamps dropped because the queue to the worker held `trigger_queue_depth` already.
+    pub triggers_overflow: u64,
     /// The worker thread has ended (after a shutdown request, or because it died).
     pub stopped: bool,
 }
@@ -81,20 +80,24 @@ pub struct Shared {
     queue: Mutex<Queue>,
     wake: Condvar,
     capacity: usize,
+    trigger_capacity: usize,
     status: Mutex<WorkerStatus>,
 }
 
 impl Shared {
-    pub fn new(queue_depth: usize) -> Arc<Self> {
+    /// A queue of at most `queue_depth` sweeps and `trigger_depth` trigger stamps.
+    pub fn new(queue_depth: usize, trigger_depth: usize) -> Arc<Self> {
         Arc::new(Self {
             queue: Mutex::new(Queue::default()),
             wake: Condvar::new(),
             capacity: queue_depth.max(1),
+            trigger_capacity: trigger_depth.max(1),
             status: Mutex::new(WorkerStatus::default()),
         })
     }
 
-    /// Queues an event; a sweep beyond the capacity drops the oldest queued sweep.
+    /// Queues an event; a sweep beyond the capacity drops the oldest queued sweep, a trigger or `/tf` message
+    /// beyond its capacity is dropped itself (each counted).
     pub fn push(&self, event: Event) {
         let mut q = self.queue.lock().expect("queue lock");
         match &event {
@@ -109,7 +112,8 @@ impl Shared {
                 q.sweeps += 1;
             }
             Event::Trigger(_) => {
-                if q.triggers >= MAX_QUEUED_TRIGGERS {
+                if q.triggers >= self.trigger_capacity {
+                    self.status.lock().expect("status lock").triggers_overflow += 1;
                     return;
                 }
                 q.triggers += 1;
@@ -375,7 +379,7 @@ mod tests {
 
     #[test]
     fn a_backlog_is_drained_and_only_the_newest_window_is_fitted() {
-        let shared = Shared::new(100);
+        let shared = Shared::new(100, 300);
         for i in 0..10 {
             shared.push(sweep(i));
         }
@@ -395,7 +399,7 @@ mod tests {
 
     #[test]
     fn a_full_queue_drops_its_oldest_sweep_but_keeps_control_events() {
-        let shared = Shared::new(3);
+        let shared = Shared::new(3, 300);
         shared.push(Event::PublishOriginals(false));
         for i in 0..5 {
             shared.push(sweep(i));
@@ -411,7 +415,7 @@ mod tests {
 
     #[test]
     fn live_schedule_changes_apply_to_the_next_window() {
-        let shared = Shared::new(100);
+        let shared = Shared::new(100, 300);
         let (got, sink) = collecting();
         let handle = spawn(shared.clone(), engine(), sink, Box::new(|_| {}), None);
         for i in 0..5 {

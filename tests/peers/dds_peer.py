@@ -7,8 +7,9 @@ PointCloud2_`, …), XCDR1 (`use_cdrv0_representation`), topics `rt/<name>`, ser
 
 Modes:
   listen    record clouds (data to files), triggers/diagnostics/rosout until a duration or an idle timeout
-  scenario  the node-behaviour scenario: /clock, clouds (some malformed), camera triggers, a runtime
-            parameter change, all from Cyclone; records what the node sends back
+  scenario  the node-behaviour scenario: /clock, clouds interleaved with malformed ones of every kind, camera
+            triggers, triggers with absurd stamps (a participant of their own), runtime parameter changes good
+            and bad (another participant), all from Cyclone; records what the node sends back
 """
 import argparse
 import json
@@ -339,18 +340,46 @@ def xyzi_cloud(stamp_ns, frame, n, phase):
 
 
 def malformed_clouds(stamp_ns, frame):
-    """Clouds the codec must refuse: layout lies about the data, a field outside the point, no x."""
-    good = xyzi_cloud(stamp_ns, frame, 100, 0.0)
-    short = xyzi_cloud(stamp_ns, frame, 100, 0.0)
-    short.data = short.data[:-7]                       # data shorter than width * point_step
-    outside = xyzi_cloud(stamp_ns, frame, 100, 0.0)
+    """Clouds the node must refuse or drop, each with the kind its /diagnostics counts it under ('empty' for
+    well-formed clouds without one usable point, which the engine drops)."""
+    def cloud():
+        return xyzi_cloud(stamp_ns, frame, 100, 0.0)
+    short = cloud()
+    short.data = short.data[:-7]                       # data shorter than row_step * height
+    outside = cloud()
     outside.point_step = 8                             # z and intensity lie outside the 8-byte point
     outside.row_step = 800
     outside.data = outside.data[:800]
-    no_x = xyzi_cloud(stamp_ns, frame, 100, 0.0)
+    no_x = cloud()
     no_x.fields = no_x.fields[1:]                      # no x field
-    del good
-    return [short, outside, no_x]
+    rows = cloud()
+    rows.row_step = 100                                # row_step smaller than width * point_step
+    datatype = cloud()
+    datatype.fields[3] = PointField(name='intensity', offset=12, datatype=42, count=1)
+    overflow = cloud()
+    overflow.width, overflow.height = 65536, 65536     # width * height overflows 32 bits
+    zero_step = cloud()
+    zero_step.point_step = 0                           # every field lies past a zero point_step
+    all_nan = cloud()
+    import numpy as np
+    all_nan.data = np.full(400, np.nan, dtype='<f4').tobytes()
+    empty = cloud()
+    empty.width, empty.row_step, empty.data = 0, 0, b''
+    return [(short, 'data_length'), (outside, 'field_past_point_step'), (no_x, 'missing_coordinate'),
+            (rows, 'row_step_too_small'), (datatype, 'unknown_datatype'), (overflow, 'size_overflow'),
+            (zero_step, 'field_past_point_step'), (all_nan, 'empty'), (empty, 'empty')]
+
+
+def camera_frame(stamp):
+    return Image(header=Header(stamp=stamp, frame_id='camera'), height=1, width=1, encoding='mono8', is_bigendian=0,
+                 step=1, data=b'\x00')
+
+
+def absurd_triggers(stamp_ns):
+    """Trigger stamps from no sane clock, with the /diagnostics counter each lands in."""
+    return [(time_of(stamp_ns + 3600 * 1_000_000_000), 'triggers_out_of_span'),   # an hour ahead
+            (Time(sec=2**31 - 1, nanosec=0), 'triggers_out_of_span'),           # 2038
+            (Time(sec=stamp_ns // 1_000_000_000, nanosec=1_500_000_000), 'malformed_triggers')]
 
 
 def scenario(args):
@@ -363,9 +392,13 @@ def scenario(args):
     p_bad = Participant()
     bad_w = p_bad.writer(args.points_in, TruncatedCloud, RELIABLE_QOS)
     trig_w = p.writer(args.trigger, Image, SENSOR_QOS)
+    # A third participant sends triggers with absurd stamps, a fourth sets parameters (good and bad ones).
+    p_clock = Participant()
+    absurd_w = p_clock.writer(args.trigger, Image, RELIABLE_QOS)
     clock_w = p.writer('/clock', Clock, CLOCK_QOS)
-    req_w = p.writer(f'{node_fqn}/set_parametersRequest', SetParametersRequest, RELIABLE_QOS, prefix='rq')
-    rep_r = p.reader(f'{node_fqn}/set_parametersReply', SetParametersResponse, RELIABLE_QOS, prefix='rr')
+    p_params = Participant()
+    req_w = p_params.writer(f'{node_fqn}/set_parametersRequest', SetParametersRequest, RELIABLE_QOS, prefix='rq')
+    rep_r = p_params.reader(f'{node_fqn}/set_parametersReply', SetParametersResponse, RELIABLE_QOS, prefix='rr')
 
     sim0 = args.sim_start_ns
     wall0 = time.monotonic()
@@ -388,6 +421,7 @@ def scenario(args):
         return (clouds_w.get_publication_matched_status().current_count > 0
                 and bad_w.get_publication_matched_status().current_count > 0
                 and trig_w.get_publication_matched_status().current_count > 0
+                and absurd_w.get_publication_matched_status().current_count > 0
                 and req_w.get_publication_matched_status().current_count > 0
                 and rep_r.get_subscription_matched_status().current_count > 0
                 and rec.matched(args.points_out) > 0)
@@ -412,29 +446,40 @@ def scenario(args):
         return None
 
     sweeps, triggers, malformed_sent, param_replies = [], [], 0, {}
+    malformed_kinds, absurd_sent = {}, {}
     period = 0.1
     for i in range(args.sweeps):
         stamp = sim_now()
         clouds_w.write(xyzi_cloud(stamp, 'lidar', 2000, 0.05 * i))
         sweeps.append(stamp)
         if i % 4 == 2:
-            for bad in malformed_clouds(stamp + 1_000_000, 'lidar'):
+            for bad, kind in malformed_clouds(stamp + 1_000_000, 'lidar'):
                 clouds_w.write(bad)
-                malformed_sent += 1
+                malformed_kinds[kind] = malformed_kinds.get(kind, 0) + 1
+                malformed_sent += kind != 'empty'
             bad_w.write(TruncatedCloud(header=Header(stamp=time_of(stamp + 2_000_000), frame_id='lidar')))
-            malformed_sent += 1
+            late = xyzi_cloud(stamp + 3_000_000, 'lidar', 100, 0.0)
+            late.header.stamp = Time(sec=stamp // 1_000_000_000, nanosec=2_000_000_000)
+            clouds_w.write(late)                       # nanosec past a second: not a valid Time
+            malformed_kinds['undecodable'] = malformed_kinds.get('undecodable', 0) + 2
+            malformed_sent += 2
+            for t, counter in absurd_triggers(stamp):
+                absurd_w.write(camera_frame(t))
+                absurd_sent[counter] = absurd_sent.get(counter, 0) + 1
         if i == args.sweeps // 2:
             param_replies['publish_originals'] = set_param('publish_originals', 1, b=True)
             param_replies['originals_on_at_ns'] = sim_now()
             param_replies['model'] = set_param('model', 4, s='nearest')
             param_replies['upsample_factor_bad'] = set_param('upsample_factor', 2, i=0)
+            param_replies['output_rate_hz_bad'] = set_param('output_rate_hz', 3, d=-5.0)
+            param_replies['upsample_factor_type'] = set_param('upsample_factor', 4, s='three')
+            param_replies['trigger_span_s'] = set_param('trigger_span_s', 3, d=1.0)
         # Two camera frames between sweeps, at their own (sim) times.
         for k in (1, 2):
             target = wall0 + (stamp - sim0) / 1e9 + k * period / 3
             time.sleep(max(0.0, target - time.monotonic()))
             t = sim_now()
-            trig_w.write(Image(header=Header(stamp=time_of(t), frame_id='camera'), height=1, width=1, encoding='mono8',
-                               is_bigendian=0, step=1, data=b'\x00'))
+            trig_w.write(camera_frame(time_of(t)))
             triggers.append(t)
         target = wall0 + (stamp - sim0) / 1e9 + period
         time.sleep(max(0.0, target - time.monotonic()))
@@ -443,7 +488,7 @@ def scenario(args):
     stop_clock.set()
     result = rec.finish()
     result.update(sweeps=sweeps, triggers=triggers, malformed_sent=malformed_sent, params=param_replies,
-                  sim_end_ns=sim_now())
+                  malformed_kinds=malformed_kinds, absurd_triggers=absurd_sent, sim_end_ns=sim_now())
     print(json.dumps(result), flush=True)
 
 
