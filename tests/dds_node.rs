@@ -24,6 +24,7 @@ use lidar_upsampler::bench::rss::current_mib;
 use lidar_upsampler::cloud::{decode, Cloud, Header, PointCloud2, PointField, Time};
 use lidar_upsampler::eval::percentile;
 use lidar_upsampler::metrics::chamfer;
+use lidar_upsampler::pipeline::{OutputKind, Parameters, Upsampler, UpsamplerConfig};
 use serde_json::Value;
 
 const BIN: &str = env!("CARGO_BIN_EXE_lidar_upsampler");
@@ -197,12 +198,21 @@ fn dds_runs_only_on_loopback() {
     assert_eq!(interfaces(), ["lo"]);
 }
 
-/// The bag plays at this fraction of real time (on /clock too, so the node's sim time follows it). The test
-/// build's rigid job takes 125–215 ms of the 5 Hz bag's 200 ms period: at full speed a busy machine made the node
-/// skip windows (correct behaviour, but the accuracy checks then saw a different, smaller set of intervals).
-/// Keeping up at full speed is the real-time test's job (`dds_realtime_config_at_full_rate_with_a_stalled_reader`,
-/// and `bench` in release).
-const PANDASET_PLAY_RATE: f64 = 0.75;
+/// The synthetic sweeps the engine makes of `inputs` live (`middle` mode, no edge intervals) with the node's
+/// `-p` settings, every window fitted.
+fn engine_synthetic_sweeps(inputs: &[&PointCloud2], settings: &[&str]) -> Vec<Cloud> {
+    let mut params = Parameters::new();
+    for setting in settings {
+        params.set_from_text(setting).unwrap();
+    }
+    let config = UpsamplerConfig::from_parameters(&UpsamplerConfig::default(), &params).unwrap();
+    let mut engine = Upsampler::new(config);
+    let mut out = Vec::new();
+    for input in inputs {
+        out.extend(engine.push_sweep(decode(input).unwrap().0).unwrap());
+    }
+    out.into_iter().filter(|o| o.kind == OutputKind::Synthetic).map(|o| o.cloud).collect()
+}
 
 /// The PandaSet bag thinned to 5 Hz (its even sweeps) at `path`, with every message of `also` (e.g. `/tf`).
 fn pandaset_at_5hz(source: &BagReader, path: &Path, also: &[&str]) {
@@ -225,12 +235,12 @@ fn pandaset_at_5hz(source: &BagReader, path: &Path, also: &[&str]) {
     writer.finish().unwrap();
 }
 
-/// `play BAG --topics … --clock` after 5 s, at [`PANDASET_PLAY_RATE`], waited for.
-fn play_at_pandaset_rate(bag: &Path, topics: &[&str], dir: &Path) {
-    let rate = PANDASET_PLAY_RATE.to_string();
+/// `play BAG --topics … --clock` after 5 s, at the recording's own rate, waited for. A busy machine may make
+/// the node skip windows (counted); the DDS tests check every sweep that was published, whatever their number.
+fn play_in_real_time(bag: &Path, topics: &[&str], dir: &Path) {
     let mut args = vec!["play", bag.to_str().unwrap(), "--topics"];
     args.extend(topics);
-    args.extend(["--clock", "--delay", "5", "--rate", &rate]);
+    args.extend(["--clock", "--delay", "5"]);
     let mut play = Proc::spawn("play", Command::new(BIN).args(&args), dir);
     let played = play.wait_timeout(Duration::from_secs(30)).expect("play finishes");
     assert!(played.success(), "play failed:\n{}", play.log());
@@ -276,31 +286,20 @@ fn dds_pandaset_replay_doubles_the_rate() {
         dir,
     );
     let out = wait_ready(&mut listener);
-    let mut node = Proc::spawn(
-        "node",
-        Command::new(BIN).args([
-            "node",
-            "--ros-args",
-            "-r",
-            &format!("points_in:={TOPIC}"),
-            "-p",
-            "publish_originals:=true",
-            "-p",
-            "upsample_factor:=2",
-            "-p",
-            "model:=rigid",
-            "-p",
-            "model_settings.rigid.icp.voxel:=1.0",
-            "-p",
-            "model_settings.rigid.icp.max_iterations:=12",
-            "-p",
-            "model_settings.rigid.icp.coarse_iterations:=4",
-            "-p",
-            "use_sim_time:=true",
-        ]),
-        dir,
-    );
-    play_at_pandaset_rate(&bag5, &[TOPIC], dir);
+    let settings = [
+        "publish_originals:=true",
+        "upsample_factor:=2",
+        "model:=rigid",
+        "model_settings.rigid.icp.voxel:=1.0",
+        "model_settings.rigid.icp.max_iterations:=12",
+        "model_settings.rigid.icp.coarse_iterations:=4",
+    ];
+    let mut node_args = vec!["node".to_string(), "--ros-args".into(), "-r".into(), format!("points_in:={TOPIC}")];
+    for setting in settings.iter().chain(&["use_sim_time:=true"]) {
+        node_args.extend(["-p".to_string(), setting.to_string()]);
+    }
+    let mut node = Proc::spawn("node", Command::new(BIN).args(&node_args), dir);
+    play_in_real_time(&bag5, &[TOPIC], dir);
     let result = read_json(out, &listener);
     let (status, took) = node.stop("-INT");
     assert!(status.success(), "node exit {status}:\n{}", node.log());
@@ -341,7 +340,10 @@ fn dds_pandaset_replay_doubles_the_rate() {
         fillable,
         "every interval filled or its window counted as skipped"
     );
-    assert!(synthetic.len() * 10 >= fillable * 6, "synthetic {} for {fillable} fillable intervals", synthetic.len());
+    assert!(!synthetic.is_empty(), "the node fitted no window: {summary}");
+    // The engine run in this process over the same inputs with the same settings, nothing skipped: what the node
+    // publishes for an interval is this sweep (up to ICP's start guess, which a skipped window changes).
+    let engine_sweeps = engine_synthetic_sweeps(&inputs, &settings);
     let first = &inputs[0];
     let mut scores = Vec::new();
     let mut latencies = Vec::new();
@@ -376,14 +378,9 @@ fn dds_pandaset_replay_doubles_the_rate() {
         let n = cloud.len() as f64;
         let neighbours = (ca.len() + cb.len()) as f64 / 2.0;
         assert!(n > 0.5 * neighbours && n < 1.5 * neighbours, "{n} points vs neighbours' {neighbours}");
-        // The withheld real sweep at this stamp: the odd sweep between a and b.
-        let truth = decode(&all[2 * (k - 1) + 1]).unwrap().0;
-        // Every point: a strided subset of a ring-ordered cloud measures which rings the stride happened to pick.
-        scores.push((
-            chamfer(&cloud.xyz, &truth.xyz) as f64,
-            chamfer(&ca.xyz, &truth.xyz) as f64,
-            chamfer(&cb.xyz, &truth.xyz) as f64,
-        ));
+        let engine = engine_sweeps.iter().find(|c| c.stamp.as_nanos() == t).expect("the engine filled this interval");
+        let from_engine = chamfer(&cloud.xyz, &engine.xyz);
+        assert!(from_engine < 1e-3, "the node's sweep at {t} is {from_engine} m² from the engine's");
         // Latency, from the DDS writers' source timestamps (same host clock; delivery adds ~1 ms): publish of
         // the synthetic sweep − publish of the input that completed its window (the sweep after b, in middle
         // mode); and how late it was published behind its place in played time (− publish of a − (t − a) / rate).
@@ -392,8 +389,23 @@ fn dds_pandaset_replay_doubles_the_rate() {
         let out_ts = s["source_ts_ns"].as_i64().unwrap();
         if let (Some(c), Some(ia)) = (input_stamps.get(k + 1).and_then(|&c| in_at(c)), in_at(a)) {
             latencies.push((out_ts - c) as f64 * 1e-6);
-            behind.push((out_ts - ia) as f64 * 1e-6 - (t - a) as f64 * 1e-6 / PANDASET_PLAY_RATE);
+            behind.push((out_ts - ia) as f64 * 1e-6 - (t - a) as f64 * 1e-6);
         }
+    }
+    // Accuracy, on every fillable interval (the engine's sweeps, so the figure does not depend on which windows
+    // a busy machine skipped): the withheld real sweep at each stamp is the odd sweep between its inputs.
+    assert_eq!(engine_sweeps.len(), fillable);
+    for sweep in &engine_sweeps {
+        let t = sweep.stamp.as_nanos();
+        let k = input_stamps.iter().position(|&x| x > t).expect("inside the recording");
+        let (ca, cb) = (decode(inputs[k - 1]).unwrap().0, decode(inputs[k]).unwrap().0);
+        let truth = decode(&all[2 * (k - 1) + 1]).unwrap().0;
+        // Every point: a strided subset of a ring-ordered cloud measures which rings the stride happened to pick.
+        scores.push((
+            chamfer(&sweep.xyz, &truth.xyz) as f64,
+            chamfer(&ca.xyz, &truth.xyz) as f64,
+            chamfer(&cb.xyz, &truth.xyz) as f64,
+        ));
     }
     let wins = scores.iter().filter(|(s, a, b)| s < a && s < b).count();
     let mean = |f: fn(&(f64, f64, f64)) -> f64| scores.iter().map(f).sum::<f64>() / scores.len() as f64;
@@ -761,7 +773,7 @@ fn dds_node_with_tf_poses_publishes_the_replay_sweeps() {
         ]),
         dir,
     );
-    play_at_pandaset_rate(&bag5, &[TOPIC, "/tf"], dir);
+    play_in_real_time(&bag5, &[TOPIC, "/tf"], dir);
     let result = read_json(out, &listener);
     let (status, _) = node.stop("-INT");
     assert!(status.success(), "node exit {status}:\n{}", node.log());
@@ -778,7 +790,7 @@ fn dds_node_with_tf_poses_publishes_the_replay_sweeps() {
     // A 2 MB cloud is a burst of UDP fragments: on a busy machine one may be lost on the way; what arrives is
     // checked sweep by sweep.
     assert!(received.len() * 10 >= published * 9, "received {} of {published}", received.len());
-    assert!(published * 10 >= fillable * 6, "{published} of {fillable} intervals");
+    assert!(published >= 1, "no interval filled: {summary}");
     let per_interval = report["per_interval"].as_array().unwrap();
     for s in received {
         let t = stamp_of(s);
@@ -803,4 +815,66 @@ fn dds_node_with_tf_poses_publishes_the_replay_sweeps() {
         let theirs = scored["cd"].as_f64().unwrap();
         assert!((cd - theirs).abs() <= 1e-3 * theirs, "sweep {index}: CD {cd} against the replay's {theirs}");
     }
+}
+
+/// Issue #13: a fit that panics does not take the node down. With the test hook
+/// (`LIDAR_UPSAMPLER_FAULT_INJECTION=panic_every_nth_fit:3`, src/model/fault_injection.rs) every third fit
+/// panics while the 5 Hz PandaSet bag plays: each panic is counted as a failed fit and reported (`/diagnostics`
+/// WARN "… fits failed since the last report (… the model panicked: …)", ERROR while the last job failed), the
+/// windows after it are fitted and published, no real sweep is lost, and the node exits 0 on SIGINT.
+#[test]
+fn dds_a_panicking_fit_is_contained_and_the_node_serves_on() {
+    if !in_private_netns("dds_a_panicking_fit_is_contained_and_the_node_serves_on") {
+        return;
+    }
+    assert_eq!(interfaces(), ["lo"], "only loopback");
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
+    let source = BagReader::open(common::data("pandaset-002")).unwrap();
+    let bag5 = dir.join("pandaset-5hz");
+    pandaset_at_5hz(&source, &bag5, &[]);
+    let mut listener = Proc::spawn(
+        "listener",
+        &mut python_peer(&["listen", "--meta-only", "/points_out", "--diagnostics", "--duration", "60", "--idle", "3"]),
+        dir,
+    );
+    let out = wait_ready(&mut listener);
+    let mut node = Proc::spawn(
+        "node",
+        Command::new(BIN)
+            .args(["node", "--ros-args", "-r", &format!("points_in:={TOPIC}"), "-p", "model:=nearest"])
+            .args(["-p", "publish_originals:=true", "-p", "use_sim_time:=true"])
+            .env("LIDAR_UPSAMPLER_FAULT_INJECTION", "panic_every_nth_fit:3"),
+        dir,
+    );
+    play_in_real_time(&bag5, &[TOPIC], dir);
+    let result = read_json(out, &listener);
+    let (status, _) = node.stop("-INT");
+    assert!(status.success(), "node exit {status}:\n{}", node.log());
+    let summary = shutdown_summary(&node);
+    eprintln!("{summary}");
+    let count = |key: &str| summary_count(&summary, key);
+    let (fitted, failed, skipped) = (count("windows_fitted"), count("fits_failed"), count("windows_skipped"));
+    // Every third fit attempted panics: attempts = fitted + failed, failed = attempts / 3.
+    assert!(failed >= 1, "no fit panicked: {summary}");
+    assert_eq!(failed, (fitted + failed) / 3, "{summary}");
+    assert!(fitted >= 2, "the node went on fitting after a panic: {summary}");
+    // A run of n sweeps between window resets forms n − 3 windows (a queue drop on a busy machine can reset).
+    let (windows, n, resets) = (fitted + failed + skipped, count("sweeps_in"), count("window_resets"));
+    assert!(windows + 3 <= n && windows + 3 * (resets + 1) >= n, "every window attempted or counted: {summary}");
+    assert_eq!(count("synthetic_published"), fitted, "one sweep per fitted window");
+    // Every real sweep goes out but the newest, which waits for the interval after it (and, when the last job
+    // failed, the one its failure carried over to the next call). Before the fix each failed fit lost one.
+    let held = count("sweeps_in") - count("originals_published");
+    assert!((1..=2).contains(&held), "no real sweep lost to a panic: {summary}");
+    let diags = result["diagnostics"].as_array().unwrap();
+    assert!(
+        diags.iter().any(|d| d["status"][0]["level"].as_u64().unwrap() >= 1
+            && d["status"][0]["message"].as_str().unwrap().contains("the model panicked: fault injection")),
+        "diagnostics report the panic: {diags:?}"
+    );
+    let received = result["clouds"]["/points_out"].as_array().unwrap().len();
+    let published = count("synthetic_published") + count("originals_published");
+    assert!(received * 10 >= published * 9, "received {received} of {published}");
+    assert!(node.log().contains("panicked"), "the panic is logged:\n{}", node.log());
 }

@@ -6,6 +6,7 @@
 
 pub mod baselines;
 pub mod blend;
+pub mod fault_injection;
 pub mod fit;
 pub mod flow;
 pub mod ground_rays;

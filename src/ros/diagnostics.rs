@@ -66,6 +66,8 @@ pub struct Context<'a> {
     /// Malformed inputs at the previous report (a rise makes the report a warning).
     pub malformed_before: u64,
     pub skipped_before: u64,
+    /// Failed fits at the previous report.
+    pub failed_before: u64,
 }
 
 /// Builds the diagnostics message.
@@ -84,8 +86,14 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
         status.last_output_stamp.map(|t| format!("{:.3}", (ctx.now.as_nanos() - t.as_nanos()) as f64 * 1e-9));
     let (level, message) = if status.stopped {
         (DiagnosticStatus::ERROR, "the fitting worker has stopped: no more sweeps will be fitted".to_string())
-    } else if status.last_error.is_some() && e.fits_failed > 0 {
+    } else if status.last_job_failed {
         (DiagnosticStatus::ERROR, format!("fits failing: {}", status.last_error.clone().unwrap_or_default()))
+    } else if e.fits_failed > ctx.failed_before {
+        let last = status.last_error.clone().unwrap_or_default();
+        (
+            DiagnosticStatus::WARN,
+            format!("{} fits failed since the last report ({last})", e.fits_failed - ctx.failed_before),
+        )
     } else if malformed > ctx.malformed_before {
         (DiagnosticStatus::WARN, format!("{} malformed inputs since the last report", malformed - ctx.malformed_before))
     } else if e.windows_skipped > ctx.skipped_before {
@@ -168,6 +176,7 @@ mod tests {
             receive: &receive,
             malformed_before: 0,
             skipped_before: 0,
+            failed_before: 0,
         };
         let mut status = WorkerStatus { last_output_stamp: Some(Time::new(9, 500_000_000)), ..Default::default() };
         status.engine.sweeps_in = 3;
@@ -179,5 +188,36 @@ mod tests {
         assert_eq!(get("output_lag_s"), "0.500");
         assert_eq!(get("fit_time_ms"), "-");
         assert_eq!(msg.header.stamp, Time::new(10, 0));
+    }
+
+    #[test]
+    fn a_failed_fit_is_an_error_while_the_last_job_failed_then_a_warning_then_ok() {
+        let receive = ReceiveStats::default();
+        let ctx = |failed_before| Context {
+            node: "/n",
+            model: "rigid",
+            schedule: "factor 2".into(),
+            now: Time::new(10, 0),
+            queue_depth: 0,
+            receive: &receive,
+            malformed_before: 0,
+            skipped_before: 0,
+            failed_before,
+        };
+        let mut status = WorkerStatus::default();
+        status.engine.sweeps_in = 9;
+        status.engine.fits_failed = 1;
+        status.last_error = Some("fit failed: the model panicked: boom".into());
+        status.last_job_failed = true;
+        let failing = report(&ctx(0), &status).status[0].clone();
+        assert_eq!(
+            (failing.level, failing.message.as_str()),
+            (DiagnosticStatus::ERROR, "fits failing: fit failed: the model panicked: boom")
+        );
+        status.last_job_failed = false;
+        let recovered = report(&ctx(0), &status).status[0].clone();
+        assert_eq!(recovered.level, DiagnosticStatus::WARN);
+        assert!(recovered.message.starts_with("1 fits failed since the last report"), "{}", recovered.message);
+        assert_eq!(report(&ctx(1), &status).status[0].level, DiagnosticStatus::OK);
     }
 }

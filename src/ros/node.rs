@@ -26,6 +26,7 @@ use super::parameters::{self, Resolved};
 use super::worker::{self, Event, Shared};
 use crate::bag::tf::TfMessage;
 use crate::cloud::{self, PointCloud2, Time};
+use crate::model::fault_injection::{PanicEveryNthFit, FAULT_INJECTION_ENV};
 use crate::pipeline::tf_buffer::Transform;
 use crate::pipeline::{Parameters, Schedule, Upsampler, UpsamplerConfig};
 
@@ -347,7 +348,16 @@ async fn serve(
     let service_tasks = services.spawn(node.clone(), Arc::new(parameters::specs()));
 
     // The worker: fits off the receive path, publishes what it produces.
-    let engine = Upsampler::new(resolved.engine.clone());
+    let engine = match std::env::var(FAULT_INJECTION_ENV) {
+        // The test hook (src/model/fault_injection.rs): the configured model, panicking on every n-th fit.
+        Ok(spec) => {
+            let model = resolved.engine.model.settings.build(resolved.engine.model.kind);
+            let faulty = PanicEveryNthFit::from_spec(&spec, model).map_err(|e| anyhow::anyhow!(e))?;
+            log.warn(&format!("{FAULT_INJECTION_ENV}={spec}: fits will panic on purpose"));
+            Upsampler::with_model(resolved.engine.clone(), Box::new(faulty))
+        }
+        Err(_) => Upsampler::new(resolved.engine.clone()),
+    };
     let model_name = engine.model_name();
     let publisher = cloud_pub.clone();
     let sink: worker::Sink =
@@ -477,7 +487,7 @@ async fn serve(
     let dg_fqn = fqn.clone();
     let diag_task = tokio::spawn(async move {
         let mut last: Option<Time> = None;
-        let (mut malformed_before, mut skipped_before) = (0, 0);
+        let (mut malformed_before, mut skipped_before, mut failed_before) = (0, 0, 0);
         let mut tick = tokio::time::interval(Duration::from_millis(50));
         loop {
             tick.tick().await;
@@ -506,11 +516,13 @@ async fn serve(
                 receive: &dg_stats,
                 malformed_before,
                 skipped_before,
+                failed_before,
             };
             let msg = diagnostics::report(&ctx, &status);
             malformed_before =
                 dg_stats.malformed.load(Ordering::Relaxed) + dg_stats.malformed_triggers.load(Ordering::Relaxed);
             skipped_before = status.engine.windows_skipped;
+            failed_before = status.engine.fits_failed;
             if let Err(e) = diag_pub.publish(msg) {
                 tracing::debug!("diagnostics publish: {e:?}");
             }
@@ -524,7 +536,7 @@ async fn serve(
     log.info(&format!(
         "shutting down: clouds_received={} malformed_inputs={} sweeps_in={} windows_fitted={} windows_skipped={} \
          synthetic_published={} originals_published={} queue_dropped={} publish_errors={} \
-         windows_with_tf_poses={} window_resets={}",
+         windows_with_tf_poses={} window_resets={} fits_failed={}",
         receive.clouds.load(Ordering::Relaxed),
         receive.malformed.load(Ordering::Relaxed) + receive.malformed_triggers.load(Ordering::Relaxed),
         e.sweeps_in,
@@ -536,6 +548,7 @@ async fn serve(
         status.publish_errors,
         e.windows_with_poses,
         e.resets,
+        e.fits_failed,
     ));
     cloud_task.abort();
     clock_task.abort();

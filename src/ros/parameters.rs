@@ -264,9 +264,12 @@ pub fn resolve(params: &Parameters) -> Result<Resolved, ParamError> {
     let engine = UpsamplerConfig::from_parameters(&UpsamplerConfig::default(), params)?;
     let node = NodeSettings::from_parameters(params)?;
     let use_sim_time = params.bool("use_sim_time")?.unwrap_or(false);
-    let specs = specs();
+    // Built once: the model settings' defaults are serialised to list them, which a live `set_parameters`
+    // (resolved afresh each time) need not repeat.
+    static SPECS: std::sync::OnceLock<Vec<ParamSpec>> = std::sync::OnceLock::new();
+    let specs = SPECS.get_or_init(specs);
     let mut declared = Vec::with_capacity(specs.len());
-    for s in specs {
+    for s in specs.iter().cloned() {
         let value = match params.get(&s.name) {
             Some(v) => {
                 let v = to_parameter_value(v).ok_or_else(|| invalid(&s.name, "not a parameter value"))?;

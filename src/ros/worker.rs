@@ -59,6 +59,8 @@ pub struct WorkerStatus {
     pub max_latency: Option<Duration>,
     pub last_output_stamp: Option<Time>,
     pub last_error: Option<String>,
+    /// The last job's fit or prediction failed (cleared by the next job that succeeds).
+    pub last_job_failed: bool,
     /// `run_pending` of the last job: fit plus predictions.
     pub last_job: Option<Duration>,
     /// Encoding and publishing the last job's outputs.
@@ -320,11 +322,17 @@ pub fn spawn(
                         break; // abandon: nothing half-made goes out
                     }
                     match result {
-                        Ok(out) => publish(out, &shared, received),
+                        Ok(out) => {
+                            shared.update(|s| s.last_job_failed = false);
+                            publish(out, &shared, received)
+                        }
                         Err(e) => {
                             let msg = format!("fit failed: {e}");
                             on_error(&msg);
-                            shared.update(|s| s.last_error = Some(msg));
+                            shared.update(|s| {
+                                s.last_error = Some(msg);
+                                s.last_job_failed = true;
+                            });
                         }
                     }
                 }
