@@ -197,6 +197,33 @@ fn malformed_messages_are_typed_errors() {
     assert!(text.contains("23 bytes") && text.contains("24"), "{text}");
 }
 
+/// Found by `fuzz/run point_cloud2` (issue #13): a layout whose y (uint32 at offset 5) and z (float32 at offset 8)
+/// share a byte decoded, but its values could not be encoded back (writing z changed y). Fields that share bytes
+/// are refused unless they are an alias (same offset, type and count), which decodes and round-trips.
+#[test]
+fn fields_sharing_bytes_are_refused_unless_they_are_an_alias() {
+    let fields =
+        vec![field("x", 0, Datatype::U32, 1), field("y", 5, Datatype::U32, 1), field("z", 8, Datatype::F32, 1)];
+    let overlapping = message(fields, 12, 2, 1, (0..24).collect());
+    assert_eq!(
+        decode(&overlapping).unwrap_err(),
+        CodecError::OverlappingFields { first: "y".into(), second: "z".into() }
+    );
+    assert_eq!(CodecError::OverlappingFields { first: "y".into(), second: "z".into() }.kind(), "overlapping_fields");
+    // `intensity` and `reflectivity` naming the same float: an alias.
+    let mut fields = xyz_fields();
+    fields.extend([field("intensity", 12, Datatype::F32, 1), field("reflectivity", 12, Datatype::F32, 1)]);
+    let data: Vec<u8> = [1.0f32, 2.0, 3.0, 40.0, 4.0, 5.0, 6.0, 70.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+    let alias = message(fields, 16, 2, 1, data);
+    let (cloud, _) = decode(&alias).unwrap();
+    assert_eq!(cloud.xyz, vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
+    assert_eq!(encode(&cloud).data, alias.data);
+    // A different type at the same offset is not an alias.
+    let mut m = alias.clone();
+    m.fields[4].datatype = Datatype::U32.code();
+    assert!(matches!(decode(&m), Err(CodecError::OverlappingFields { .. })));
+}
+
 #[test]
 fn zero_point_step_with_points_is_rejected() {
     let m = PointCloud2 {

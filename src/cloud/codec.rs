@@ -28,6 +28,8 @@ pub enum CodecError {
     ZeroCount { field: String },
     #[error("field '{field}' appears twice")]
     DuplicateField { field: String },
+    #[error("fields '{first}' and '{second}' share bytes without being the same bytes (an alias)")]
+    OverlappingFields { first: String, second: String },
     #[error("field '{field}' spans bytes {offset}..{end}, past point_step {point_step}")]
     FieldPastPointStep { field: String, offset: u64, end: u64, point_step: u32 },
     #[error("no '{0}' field: a point cloud needs x, y and z")]
@@ -51,6 +53,7 @@ impl CodecError {
             CodecError::UnknownDatatype { .. } => "unknown_datatype",
             CodecError::ZeroCount { .. } => "zero_count",
             CodecError::DuplicateField { .. } => "duplicate_field",
+            CodecError::OverlappingFields { .. } => "overlapping_fields",
             CodecError::FieldPastPointStep { .. } => "field_past_point_step",
             CodecError::MissingCoordinate(_) => "missing_coordinate",
             CodecError::CoordinateCount { .. } => "coordinate_count",
@@ -142,6 +145,17 @@ fn validate(msg: &PointCloud2) -> Result<(PointLayout, Grid), CodecError> {
                 end,
                 point_step: msg.point_step,
             });
+        }
+        // Two names for the same bytes (same offset, type and count) are an alias; any other shared byte would
+        // make the fields' values depend on each other, and no encoding could write both back.
+        let (start, size) = (f.offset as usize, datatype.size() * f.count as usize);
+        if let Some(g) = fields.iter().find(|g| {
+            let g_size = g.datatype.size() * g.count;
+            let overlaps = start < g.offset + g_size && g.offset < start + size;
+            let alias = g.offset == start && g.datatype == datatype && g.count == f.count as usize;
+            overlaps && !alias
+        }) {
+            return Err(CodecError::OverlappingFields { first: g.name.clone(), second: f.name.clone() });
         }
         fields.push(FieldSlot { name: f.name.clone(), offset: f.offset as usize, datatype, count: f.count as usize });
     }
