@@ -256,3 +256,58 @@ fn a_panicking_fit_is_contained_counted_and_the_next_window_is_fitted() {
     assert_eq!(stamps_ms(&out, OutputKind::Original), vec![0, 100, 200, 300, 400, 500, 600]);
     assert_strictly_increasing(&out);
 }
+
+/// A model whose predictions number `panic_at` panic; otherwise the nearest sweep.
+struct PredictionPanics {
+    inner: lidar_upsampler::model::baselines::NearestSweep,
+    predictions: usize,
+    panic_at: Vec<usize>,
+}
+
+impl lidar_upsampler::model::SceneModel for PredictionPanics {
+    fn name(&self) -> &'static str {
+        "prediction-panics"
+    }
+
+    fn fit(
+        &mut self,
+        window: &[Cloud],
+    ) -> Result<lidar_upsampler::model::FitReport, lidar_upsampler::model::ModelError> {
+        self.inner.fit(window)
+    }
+
+    fn predict(&mut self, stamp: Time) -> Result<Cloud, lidar_upsampler::model::ModelError> {
+        self.predictions += 1;
+        if self.panic_at.contains(&self.predictions) {
+            panic!("prediction {} fails on purpose", self.predictions);
+        }
+        self.inner.predict(stamp)
+    }
+}
+
+/// Issue #13: a prediction that panics half-way through a job (after the job had made a sweep and released real
+/// ones), or in `finish`'s trailing interval, loses nothing: what was made and the real sweeps up to the
+/// interval's end come out with the next call.
+#[test]
+fn a_panicking_prediction_loses_no_sweep_mid_job_or_at_the_end() {
+    let model = PredictionPanics { inner: Default::default(), predictions: 0, panic_at: vec![2, 5] };
+    let mut engine = Upsampler::with_model(config(Schedule::Factor(2), Interval::Middle, true, true), Box::new(model));
+    let mut out = Vec::new();
+    let mut errors = Vec::new();
+    for i in 0..6 {
+        match engine.push_sweep(sweep(i)) {
+            Ok(o) => out.extend(o),
+            Err(e) => errors.push(e.to_string()),
+        }
+    }
+    // The first window fills (0, 100) and (100, 200): 50 is made, 150 panics.
+    assert_eq!(errors, vec!["the model panicked: prediction 2 fails on purpose".to_string()]);
+    // The trailing interval (400, 500) panics in `finish`; a second call returns what it released.
+    let err = engine.finish().unwrap_err().to_string();
+    assert_eq!(err, "the model panicked: prediction 5 fails on purpose");
+    out.extend(engine.finish().unwrap());
+    assert_eq!(stamps_ms(&out, OutputKind::Synthetic), vec![50, 250, 350]);
+    assert_eq!(stamps_ms(&out, OutputKind::Original), vec![0, 100, 200, 300, 400, 500]);
+    assert_strictly_increasing(&out);
+    assert_eq!(engine.stats().fits_failed, 2);
+}

@@ -85,9 +85,10 @@ pub struct Upsampler {
     /// Stamps of the window the model was last fitted to (for `finish`).
     fitted: Option<Vec<Time>>,
     pending: Option<Job>,
-    /// Real sweeps released by a job that failed (its error was the return value): they go out first with the
-    /// next call's outputs, so a failed fit loses no real sweep.
-    carried: Vec<Output>,
+    /// Outputs made but not yet returned: a job puts its sweeps here as it makes them, and a call returns them.
+    /// When a job fails or panics half-way (its error is the return value), what it made and the real sweeps it
+    /// releases stay here and go out first with the next call's outputs — a failure loses no sweep.
+    ready: Vec<Output>,
     /// Real sweeps not yet released, oldest first.
     originals: VecDeque<Cloud>,
     /// Trigger stamps not yet served, in increasing order.
@@ -114,7 +115,7 @@ impl Upsampler {
             model,
             fitted: None,
             pending: None,
-            carried: Vec::new(),
+            ready: Vec::new(),
             originals: VecDeque::new(),
             triggers: VecDeque::new(),
             poses: VecDeque::new(),
@@ -162,7 +163,6 @@ impl Upsampler {
     /// by a job that was skipped).
     pub fn accept(&mut self, sweep: Cloud) -> Vec<Output> {
         self.stats.sweeps_in += 1;
-        let mut out = std::mem::take(&mut self.carried);
         let admission = self.window.push(sweep.clone());
         match admission {
             Admission::Duplicate => self.stats.duplicates += 1,
@@ -174,7 +174,7 @@ impl Upsampler {
                 if self.pending.take().is_some() {
                     self.stats.windows_skipped += 1;
                 }
-                out.extend(self.finish_stream());
+                self.release_all_originals();
                 if admission == Admission::ResetAfterJumpBack {
                     self.last_output = None;
                     self.triggers.clear();
@@ -196,8 +196,8 @@ impl Upsampler {
                 }
             }
         }
-        out.extend(self.release_originals_up_to(self.unfillable_before()));
-        out
+        self.release_originals_up_to(self.unfillable_before());
+        std::mem::take(&mut self.ready)
     }
 
     /// Records the sensor's pose in a fixed frame at `stamp` (from `/tf`). A window whose four sweeps all have a
@@ -263,31 +263,39 @@ impl Upsampler {
     ///
     /// A model that panics does not take the engine down: the panic is caught, counted as a failed fit
     /// ([`ModelError::Panicked`], with its message), the model is reset (its state may be half-updated), and the
-    /// window's real sweeps go out with the next call's outputs (as after any failed fit); the next window is
-    /// fitted afresh.
+    /// sweeps the job had made and the window's real sweeps go out with the next call's outputs (as after any
+    /// failed fit or prediction); the next window is fitted afresh.
     pub fn run_pending(&mut self) -> Result<Vec<Output>, ModelError> {
-        let Some(job) = self.pending.take() else { return Ok(std::mem::take(&mut self.carried)) };
+        let Some(job) = self.pending.take() else { return Ok(std::mem::take(&mut self.ready)) };
         let end = job.intervals.last().map(|iv| iv.1).expect("a job fills at least one interval");
-        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run_job(job))) {
-            Ok(Ok(outputs)) => {
-                let mut out = std::mem::take(&mut self.carried);
-                out.extend(outputs);
-                Ok(out)
-            }
-            Ok(Err(e)) => Err(e),
-            Err(payload) => {
-                self.stats.fits_failed += 1;
-                self.fitted = None;
-                self.model.reset();
-                let released = self.release_originals_up_to(Some(end));
-                self.carried.extend(released);
-                Err(ModelError::Panicked(panic_message(payload.as_ref())))
+        let result = self.contained(|engine| engine.run_job(job));
+        self.settle(result, end)
+    }
+
+    /// Runs `work` with a panic caught: a panic counts as a failed fit, resets the model, and becomes
+    /// [`ModelError::Panicked`].
+    fn contained(&mut self, work: impl FnOnce(&mut Self) -> Result<(), ModelError>) -> Result<(), ModelError> {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(self))).unwrap_or_else(|payload| {
+            self.stats.fits_failed += 1;
+            self.fitted = None;
+            self.model.reset();
+            Err(ModelError::Panicked(panic_message(payload.as_ref())))
+        })
+    }
+
+    /// The outputs of a job that ended with `result`: all of them on success; on failure the error, with the
+    /// real sweeps up to `end` released to [`Self::ready`] for the next call.
+    fn settle(&mut self, result: Result<(), ModelError>, end: Time) -> Result<Vec<Output>, ModelError> {
+        match result {
+            Ok(()) => Ok(std::mem::take(&mut self.ready)),
+            Err(e) => {
+                self.release_originals_up_to(Some(end));
+                Err(e)
             }
         }
     }
 
-    fn run_job(&mut self, job: Job) -> Result<Vec<Output>, ModelError> {
-        let end = job.intervals.last().map(|iv| iv.1).expect("a job fills at least one interval");
+    fn run_job(&mut self, job: Job) -> Result<(), ModelError> {
         let poses = self.window_poses(&job.window);
         let posed = poses.is_some();
         self.model.set_window_poses(poses);
@@ -296,8 +304,6 @@ impl Upsampler {
             Err(e) => {
                 self.stats.fits_failed += 1;
                 self.fitted = None;
-                let released = self.release_originals_up_to(Some(end));
-                self.carried.extend(released);
                 return Err(e);
             }
         };
@@ -309,11 +315,10 @@ impl Upsampler {
         self.stats.last_loss = report.final_loss();
         self.started = true;
         self.fitted = Some(job.window.iter().map(|c| c.stamp).collect());
-        let mut out = Vec::new();
         for (a, b) in job.intervals {
-            out.extend(self.fill_interval(a, b)?);
+            self.fill_interval(a, b)?;
         }
-        Ok(out)
+        Ok(())
     }
 
     /// `accept` then `run_pending`: the offline path.
@@ -324,7 +329,8 @@ impl Upsampler {
     }
 
     /// End of input: runs a queued job, fills the trailing intervals from the last window when `fill_edges` is
-    /// set, and releases every real sweep still held.
+    /// set, and releases every real sweep still held. On an error (a panic included), what could be released
+    /// stays in [`Self::ready`] and a further call returns it.
     pub fn finish(&mut self) -> Result<Vec<Output>, ModelError> {
         let mut out = self.run_pending()?;
         if self.config.output.fill_edges {
@@ -334,11 +340,13 @@ impl Upsampler {
                     Interval::Latest => &[],
                 };
                 for &(a, b) in trailing {
-                    out.extend(self.fill_interval(a, b)?);
+                    let result = self.contained(|engine| engine.fill_interval(a, b));
+                    out.extend(self.settle(result, b)?);
                 }
             }
         }
-        out.extend(self.finish_stream());
+        self.release_all_originals();
+        out.extend(std::mem::take(&mut self.ready));
         // No interval is left to serve the triggers still queued (they lie after the last sweep).
         self.stats.triggers_dropped += self.triggers.len() as u64;
         self.triggers.clear();
@@ -384,9 +392,10 @@ impl Upsampler {
         self.window.stamps().get(first_filled).map(|t| Time::from_nanos(t.as_nanos() - 1))
     }
 
-    /// Predicts the scheduled sweeps in (a, b) (trigger stamps in [a, b)), then releases real sweeps up to b.
-    fn fill_interval(&mut self, a: Time, b: Time) -> Result<Vec<Output>, ModelError> {
-        let mut out = self.release_originals_up_to(Some(a));
+    /// Predicts the scheduled sweeps in (a, b) (trigger stamps in [a, b)) and releases real sweeps up to b, all
+    /// into [`Self::ready`].
+    fn fill_interval(&mut self, a: Time, b: Time) -> Result<(), ModelError> {
+        self.release_originals_up_to(Some(a));
         let stamps = match self.config.schedule {
             Schedule::Trigger => {
                 while self.triggers.front().is_some_and(|&t| t < a) {
@@ -406,45 +415,42 @@ impl Upsampler {
             let start = std::time::Instant::now();
             let cloud = self.model.predict(stamp)?;
             self.stats.last_predict = Some(start.elapsed());
-            out.extend(self.emit(cloud, OutputKind::Synthetic));
+            self.emit(cloud, OutputKind::Synthetic);
         }
-        out.extend(self.release_originals_up_to(Some(b)));
-        Ok(out)
+        self.release_originals_up_to(Some(b));
+        Ok(())
     }
 
-    fn release_originals_up_to(&mut self, limit: Option<Time>) -> Vec<Output> {
-        let Some(limit) = limit else { return Vec::new() };
-        let mut out = Vec::new();
+    /// Releases the real sweeps up to `limit` into [`Self::ready`].
+    fn release_originals_up_to(&mut self, limit: Option<Time>) {
+        let Some(limit) = limit else { return };
         while self.originals.front().is_some_and(|c| c.stamp <= limit) {
             let cloud = self.originals.pop_front().expect("checked");
-            out.extend(self.emit(cloud, OutputKind::Original));
+            self.emit(cloud, OutputKind::Original);
         }
-        out
     }
 
-    fn finish_stream(&mut self) -> Vec<Output> {
-        let mut out = Vec::new();
+    /// Releases every real sweep still held into [`Self::ready`].
+    fn release_all_originals(&mut self) {
         while let Some(cloud) = self.originals.pop_front() {
-            out.extend(self.emit(cloud, OutputKind::Original));
+            self.emit(cloud, OutputKind::Original);
         }
-        out
     }
 
-    /// Emits a sweep if it keeps the output stamps strictly increasing.
-    fn emit(&mut self, cloud: Cloud, kind: OutputKind) -> Option<Output> {
+    /// Emits a sweep into [`Self::ready`] if it keeps the output stamps strictly increasing.
+    fn emit(&mut self, cloud: Cloud, kind: OutputKind) {
         if self.last_output.is_some_and(|last| cloud.stamp <= last) {
             self.stats.outputs_dropped += 1;
-            return None;
+            return;
         }
         self.last_output = Some(cloud.stamp);
         match kind {
             OutputKind::Original => self.stats.originals_out += 1,
             OutputKind::Synthetic => self.stats.synthetic_out += 1,
         }
-        Some(Output { cloud, kind })
+        self.ready.push(Output { cloud, kind });
     }
 }
-
 /// The text a panic was raised with (`panic!("…")` gives a `&str` or a `String`).
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     payload
