@@ -287,12 +287,21 @@ mod tests {
         });
         assert_piecewise_gradient_close("NeuralPCI params", &analytic, &numeric, Tolerance::F32);
 
+        // The points' gradient is ~1e-5 here, where the f32 forward pass's rounding turns a 1e-3 step's
+        // differences into noise (the old absolute floor of 2e-3 passed any answer, zeros included). A 2e-2 step
+        // resolves it to about 10 % of the largest entry; the tolerance says so, and still fails a zero gradient.
         let mut flat = pts.as_flattened().to_vec();
-        let numeric = numeric_gradient_piecewise(&mut flat, 1e-3, |v| {
+        let numeric = numeric_gradient_piecewise(&mut flat, 2e-2, |v| {
             let moved: Vec<[f32; 3]> = v.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
             loss(&store, &moved)
         });
-        assert_piecewise_gradient_close("NeuralPCI d_points", d_points.as_flattened(), &numeric, Tolerance::F32);
+        let points_tolerance = Tolerance { floor: 0.1, rel: 0.1 };
+        assert_piecewise_gradient_close("NeuralPCI d_points", d_points.as_flattened(), &numeric, points_tolerance);
+        let zeros = vec![0.0; flat.len()];
+        let caught = std::panic::catch_unwind(|| {
+            assert_piecewise_gradient_close("zeros", &zeros, &numeric, points_tolerance);
+        });
+        assert!(caught.is_err(), "a zero points gradient must fail this check");
     }
 
     #[test]
