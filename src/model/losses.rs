@@ -192,6 +192,20 @@ mod tests {
         ((up - down) / (2.0 * h as f64)) as f32
     }
 
+    /// The analytic gradient's `rows` against central differences of `f` at `x`, under [`Tolerance::F32`].
+    fn assert_rows_match(
+        what: &str,
+        f: &mut dyn FnMut(&[[f32; 3]]) -> f32,
+        x: &[[f32; 3]],
+        grad: &[[f32; 3]],
+        rows: &[usize],
+    ) {
+        let analytic: Vec<f32> = rows.iter().flat_map(|&i| grad[i]).collect();
+        let estimates: Vec<f64> =
+            rows.iter().flat_map(|&i| (0..3).map(move |a| (i, a))).map(|(i, a)| numeric(f, x, i, a) as f64).collect();
+        assert_gradient_close(what, &analytic, &estimates, Tolerance::F32);
+    }
+
     #[test]
     fn smoothness_gradient_matches_finite_differences() {
         let points = random(60, 1);
@@ -200,14 +214,7 @@ mod tests {
         assert!((0..60).all(|q| !knn.row(q).0.contains(&(q as u32))));
         let (_, grad) = smoothness(&flow, &knn);
         let mut f = |fl: &[[f32; 3]]| smoothness(fl, &knn).0;
-        let checked = [0, 7, 33, 59];
-        let analytic: Vec<f32> = checked.iter().flat_map(|&i| grad[i]).collect();
-        let estimates: Vec<f64> = checked
-            .iter()
-            .flat_map(|&i| (0..3).map(move |a| (i, a)))
-            .map(|(i, a)| numeric(&mut f, &flow, i, a) as f64)
-            .collect();
-        assert_gradient_close("smoothness", &analytic, &estimates, Tolerance::F32);
+        assert_rows_match("smoothness", &mut f, &flow, &grad, &[0, 7, 33, 59]);
     }
 
     #[test]
@@ -220,13 +227,6 @@ mod tests {
         assert!(loss.is_finite() && loss > 0.0);
         // Iterations after the first reuse the match, so the loss is a smooth function of the flow locally.
         let mut f = |fl: &[[f32; 3]]| losses.pass(1, 1, &frames[1], fl, 3, &frames[3]).0;
-        let checked = [0, 11, 39];
-        let analytic: Vec<f32> = checked.iter().flat_map(|&i| grad[i]).collect();
-        let estimates: Vec<f64> = checked
-            .iter()
-            .flat_map(|&i| (0..3).map(move |a| (i, a)))
-            .map(|(i, a)| numeric(&mut f, &flow, i, a) as f64)
-            .collect();
-        assert_gradient_close("window losses", &analytic, &estimates, Tolerance::F32);
+        assert_rows_match("window losses", &mut f, &flow, &grad, &[0, 11, 39]);
     }
 }
