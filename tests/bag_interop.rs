@@ -646,6 +646,16 @@ fn corrupt_and_truncated_files_are_errors() {
     let err = bag.all_messages().unwrap().find_map(Result::err).expect("a corrupt chunk is an error").to_string();
     assert!(err.contains("bad.mcap") && err.contains(&format!("offset {start}")), "{err}");
 
+    // A string length far past its record (found by `fuzz/run mcap_bag`, issue #13): `mcap` would reserve the
+    // declared 4 GiB before reading; the reader refuses the record first and says which field of which record.
+    let topic = b"\x06\x00\x00\x00/cloud";
+    let at = bytes.windows(topic.len()).rposition(|w| w == topic).expect("the summary's /cloud channel record");
+    let mut huge = bytes.clone();
+    huge[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+    std::fs::write(&bad, &huge).unwrap();
+    let err = BagReader::open(&bad).err().expect("a corrupt channel record is an error").to_string();
+    assert!(err.contains("channel record: topic of 4294967295 bytes runs past the record's end"), "{err}");
+
     // A payload that is not the type it claims.
     let message = BagMessage { topic: "/cloud".into(), log_time_ns: 7, data: cdr::serialize(&tf(1)) };
     let err = message.point_cloud2().unwrap_err().to_string();

@@ -11,6 +11,8 @@
 //! messages outside chunks are indexed by (log time, offset) and merged with the chunked ones. (A file with
 //! chunk indexes is trusted to keep every message in chunks, as every rosbag2 writer does.) A file that does
 //! not end with the MCAP magic (truncated, or still being written) is an error.
+//!
+//! No record reaches `mcap`'s parser before `mcap_records` has checked that its lengths fit inside it.
 
 use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap, HashSet};
@@ -24,14 +26,12 @@ use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedRead
 use mcap::{Channel, Schema, Summary, MAGIC};
 use memmap2::Mmap;
 
+use super::mcap_records::{check_records, check_summary_section, record_at};
 use super::merge::{self, MessageStream};
 use super::{BagError, BagMessage, MessageSchema, TopicInfo};
 
 /// The largest record or decompressed chunk accepted; a larger length is taken for corruption.
 const MAX_RECORD_LEN: u64 = 1 << 30;
-
-/// Opcode and length field in front of every record body.
-const RECORD_PREFIX_LEN: usize = 9;
 
 pub(crate) struct McapFile {
     path: PathBuf,
@@ -67,6 +67,7 @@ impl McapFile {
                 "does not end with the MCAP magic: the file is truncated or still being written",
             ));
         }
+        check_summary_section(path, &map, MAX_RECORD_LEN as usize)?;
         let summary = Summary::read(&map).map_err(|e| BagError::mcap(path, None, e))?;
         let (summary, loose) = match summary {
             Some(s) if !s.chunk_indexes.is_empty() && s.stats.is_some() => (s, Vec::new()),
@@ -166,28 +167,9 @@ impl Iterator for ChunkedMessages<'_> {
     }
 }
 
-/// The record at `offset`: opcode, body and the offset of the next record.
-fn record_at<'a>(path: &Path, buf: &'a [u8], offset: usize) -> Result<(u8, &'a [u8], usize), BagError> {
-    let at = Some(offset as u64);
-    let Some(prefix) = buf.get(offset..).and_then(|b| b.first_chunk::<RECORD_PREFIX_LEN>()) else {
-        return Err(BagError::corrupt_mcap(path, at, "file ends inside a record header"));
-    };
-    let len = u64::from_le_bytes(prefix[1..].try_into().expect("8 length bytes"));
-    let start = offset + RECORD_PREFIX_LEN;
-    let available = (buf.len() - start) as u64;
-    if len > available {
-        return Err(BagError::corrupt_mcap(
-            path,
-            at,
-            format!("record of {len} bytes runs past the end of the file ({available} bytes left)"),
-        ));
-    }
-    let end = start + len as usize;
-    Ok((prefix[0], &buf[start..end], end))
-}
-
 /// Rebuilds what a summary holds by walking every record of the file once.
 fn scan(path: &Path, buf: &[u8]) -> Result<(Summary, Vec<LooseMessage>), BagError> {
+    check_records(path, buf, MAGIC.len(), MAX_RECORD_LEN as usize)?;
     let mut catalog = Catalog::default();
     let mut loose = Vec::new();
     let mut pos = MAGIC.len();
@@ -447,6 +429,17 @@ mod tests {
         let bytes = mcap_with(no_summary, &SHUFFLED);
         assert!(Summary::read(&bytes).unwrap().is_none());
         assert_eq!(read_times(&bytes).unwrap(), (12, sorted(), 1));
+    }
+
+    #[test]
+    fn a_corrupt_length_inside_a_chunk_is_refused_by_the_scan() {
+        let options = WriteOptions::new().compression(None).emit_chunk_indexes(false).emit_statistics(false);
+        let mut bytes = mcap_with(options, &SHUFFLED);
+        let topic = b"\x02\x00\x00\x00/t";
+        let at = bytes.windows(topic.len()).position(|w| w == topic).expect("the chunk's channel record");
+        bytes[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+        let err = read_times(&bytes).unwrap_err().to_string();
+        assert!(err.contains("in chunk: channel record: topic of 4294967295 bytes runs past"), "{err}");
     }
 
     #[test]

@@ -23,6 +23,7 @@ pub mod cdr;
 mod error;
 pub mod info;
 mod mcap_reader;
+mod mcap_records;
 mod mcap_writer;
 mod merge;
 mod metadata;
