@@ -10,7 +10,8 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use lidar_upsampler::bag::BagReader;
 use lidar_upsampler::cloud::{decode, Cloud, Time};
 use lidar_upsampler::model::shared_flow::voxel_groups;
-use lidar_upsampler::pipeline::{Parameters, UpsamplerConfig};
+use lidar_upsampler::params_file::{read_params_file, DEFAULT_NODE_FQN};
+use lidar_upsampler::pipeline::UpsamplerConfig;
 
 fn window() -> Vec<Cloud> {
     let bag = BagReader::open(Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/pandaset-002"))
@@ -21,7 +22,7 @@ fn window() -> Vec<Cloud> {
 
 fn realtime_config() -> UpsamplerConfig {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/realtime.yaml");
-    let params = Parameters::from_params_file(&path, "/lidar_upsampler").unwrap();
+    let params = read_params_file(&path, DEFAULT_NODE_FQN).unwrap();
     UpsamplerConfig::from_parameters(&UpsamplerConfig::default(), &params).unwrap()
 }
 

@@ -157,6 +157,10 @@
               max_shift: 2.0
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
+    # Several LiDARs in one node: their input topics, e.g. [/lidar/front/points, /lidar/rear/points]. Each has
+    # its own window and schedule and is published on <input>/upsampled (remappable); one worker fits them in
+    # turn. []: the one input points_in -> points_out.
+    inputs: []
     # points_in history depth (best effort, keep last): shallow, the newest sweep matters.
     input_qos_depth: 2
     # points_out history depth (keep last): bounds what a reliable writer holds for a slow reader.

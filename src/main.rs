@@ -39,7 +39,7 @@ enum Command {
         #[arg(long)]
         topic: Option<String>,
         /// The model (paper protocol default: rigid; replay: the params file's `model`, else rigid).
-        #[arg(long, value_enum)]
+        #[arg(long, value_parser = lidar_upsampler::cli_args::model_kind())]
         model: Option<ModelKind>,
         /// Paper protocol: model settings (YAML; see config/). Replay: the node's params file (config/*.yaml).
         #[arg(long)]
@@ -79,7 +79,7 @@ enum Command {
     /// accuracy against the same model at 20× the compute (JSON with --json).
     Bench(lidar_upsampler::bench::cli::BenchArgs),
     /// Upsample a recording: every topic copied unchanged, synthetic sweeps added on TOPIC/upsampled.
-    Bag(lidar_upsampler::offline::cli::BagArgs),
+    Bag(lidar_upsampler::bag_upsampling::cli::BagArgs),
     /// Simulate a drive, upsample it ×3, score against ground truth; write a bag, a picture and a summary.
     Demo(lidar_upsampler::demo::cli::DemoArgs),
     /// Run the ROS 2 node: `node --ros-args -r points_in:=/velodyne_points -p upsample_factor:=2 …`.
@@ -126,7 +126,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Bench(args) => lidar_upsampler::bench::cli::run_bench_command(&args)?,
-        Command::Bag(args) => lidar_upsampler::offline::cli::run_bag_command(&args)?,
+        Command::Bag(args) => lidar_upsampler::bag_upsampling::cli::run_bag_command(&args)?,
         Command::Demo(args) => lidar_upsampler::demo::cli::run_demo_command(&args)?,
         Command::Node(args) => lidar_upsampler::ros::cli::run_node_command(&args)?,
         Command::Play(args) => lidar_upsampler::ros::cli::run_play_command(&args)?,
@@ -144,7 +144,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             ..
         } if protocol == "replay" => {
             let sequence = eval::load_bag(&bag, topic.as_deref().expect("clap requires --topic"))?;
-            let engine = lidar_upsampler::offline::resolve_engine(config.as_deref(), model, None)?.engine;
+            let engine = lidar_upsampler::bag_upsampling::resolve_engine(config.as_deref(), model, None)?.engine;
             let options = eval::ReplayOptions { factor, intervals };
             let poses = match (ignore_tf, sequence.frames.first()) {
                 (false, Some(first)) => {
@@ -167,7 +167,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval { dhb, bag, topic, model, config, skip_windows, windows, points, seed, json, .. } => {
             let model = model.unwrap_or(ModelKind::Rigid);
             let settings = match &config {
-                Some(path) => ModelSettings::from_yaml_file(path)?,
+                Some(path) => lidar_upsampler::params_file::read_model_settings(path)?,
                 None => ModelSettings::default(),
             };
             let sequence = match (&dhb, &bag) {

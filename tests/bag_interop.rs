@@ -437,8 +437,8 @@ fn our_bags_have_rosbag2_layout() {
     write_our_bag(&sqlite_dir, Storage::Sqlite3);
 
     for dir in [&mcap_dir, &sqlite_dir] {
-        let yaml: serde_yaml::Value =
-            serde_yaml::from_str(&std::fs::read_to_string(dir.join("metadata.yaml")).unwrap()).unwrap();
+        let yaml: serde_norway::Value =
+            serde_norway::from_str(&std::fs::read_to_string(dir.join("metadata.yaml")).unwrap()).unwrap();
         let info = &yaml["rosbag2_bagfile_information"];
         let times = log_times(&our_messages().iter().map(|m| describe(type_of(&m.topic), m)).collect::<Vec<_>>());
         assert!(info["version"].as_u64().unwrap() >= 5);

@@ -878,3 +878,93 @@ fn dds_a_panicking_fit_is_contained_and_the_node_serves_on() {
     assert!(received * 10 >= published * 9, "received {received} of {published}");
     assert!(node.log().contains("panicked"), "the panic is logged:\n{}", node.log());
 }
+
+/// The node's closing summary line for one of its `inputs`.
+fn input_summary(node: &Proc, input: &str) -> String {
+    let log = node.log();
+    let needle = format!("shutting down: input={input} ");
+    let line = log.lines().find(|l| l.contains(&needle)).unwrap_or_else(|| panic!("no summary for {input}:\n{log}"));
+    line[line.find("shutting down").unwrap()..].to_string()
+}
+
+/// Several LiDARs in one node (`inputs`): the PandaSet and KITTI-360 bags played at once, each on its own topic,
+/// into a node with the default (rigid) configuration, whose fits are far slower than two 10 Hz inputs need.
+/// Each input's sweeps come out on `<input>/upsampled`, in that input's frame and between its own sweeps (nothing
+/// crosses over); `/diagnostics` reports each input; and neither input is starved: the worker takes them in turn.
+#[test]
+fn dds_two_inputs_share_the_worker_in_turn() {
+    if !in_private_netns("dds_two_inputs_share_the_worker_in_turn") {
+        return;
+    }
+    assert_eq!(interfaces(), ["lo"], "only loopback");
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
+    const KITTI: &str = "/velodyne_points";
+    let bags = [(common::data("pandaset-002"), TOPIC), (common::data("kitti360-3000"), KITTI)];
+    // Each input's sweep stamps and frame.
+    let sweeps: Vec<(Vec<i64>, String)> = bags
+        .iter()
+        .map(|(bag, topic)| {
+            let reader = BagReader::open(bag).unwrap();
+            let clouds: Vec<PointCloud2> =
+                reader.messages(&[topic]).unwrap().map(|m| m.unwrap().point_cloud2().unwrap()).collect();
+            (clouds.iter().map(|c| c.header.stamp.as_nanos()).collect(), clouds[0].header.frame_id.clone())
+        })
+        .collect();
+    let outputs: Vec<String> = bags.iter().map(|(_, t)| format!("{t}/upsampled")).collect();
+
+    let mut listener_args = vec!["listen", "--clouds"];
+    listener_args.extend(outputs.iter().map(String::as_str));
+    listener_args.extend(["--diagnostics", "--duration", "60", "--idle", "3"]);
+    let mut listener = Proc::spawn("listener", &mut python_peer(&listener_args), dir);
+    let out = wait_ready(&mut listener);
+    let inputs = format!("inputs:=[{TOPIC}, {KITTI}]");
+    let mut node = Proc::spawn("node", Command::new(BIN).args(["node", "--ros-args", "-p", &inputs]), dir);
+    // Both bags at once, at their own rate.
+    let mut players: Vec<Proc> = bags
+        .iter()
+        .map(|(bag, topic)| {
+            let args = ["play", bag.to_str().unwrap(), "--topics", topic, "--delay", "5"];
+            Proc::spawn(if *topic == TOPIC { "play-pandaset" } else { "play-kitti" }, Command::new(BIN).args(args), dir)
+        })
+        .collect();
+    for play in &mut players {
+        let played = play.wait_timeout(Duration::from_secs(40)).expect("play finishes");
+        assert!(played.success(), "play failed:\n{}", play.log());
+    }
+    let result = read_json(out, &listener);
+    let (status, _) = node.stop("-INT");
+    assert!(status.success(), "node exit {status}:\n{}", node.log());
+
+    let mut fitted = Vec::new();
+    for (((_, topic), (stamps, frame)), output) in bags.iter().zip(&sweeps).zip(&outputs) {
+        let received = result["clouds"][output.as_str()].as_array().unwrap();
+        assert!(!received.is_empty(), "nothing on {output}; node log:\n{}", node.log());
+        let got: Vec<i64> = received.iter().map(stamp_of).collect();
+        assert!(got.windows(2).all(|w| w[0] < w[1]), "{output}: stamps strictly increasing");
+        for (meta, stamp) in received.iter().zip(&got) {
+            assert_eq!(meta["frame_id"], frame.as_str(), "{output} carries {topic}'s frame");
+            assert!(
+                stamps[0] < *stamp && *stamp < stamps[stamps.len() - 1],
+                "{output}: {stamp} inside {topic}'s sweeps"
+            );
+            assert!(!stamps.contains(stamp), "{output}: a synthetic stamp, not a real one");
+        }
+        let summary = input_summary(&node, topic);
+        assert_eq!(summary_count(&summary, "synthetic_published"), received.len(), "{topic}: {summary}");
+        assert!(summary_count(&summary, "clouds_received") + 2 >= stamps.len(), "{topic}: {summary}");
+        fitted.push(summary_count(&summary, "windows_fitted"));
+        let skipped = summary_count(&summary, "windows_skipped");
+        eprintln!("{topic}: {} sweeps, fitted {}, skipped {skipped}", stamps.len(), fitted.last().unwrap());
+    }
+    // Fairness: while both inputs had windows waiting the worker alternated; the longer recording (KITTI-360, 5 s
+    // against 4 s) adds its own tail. Neither is starved.
+    let (fewer, more) = (fitted[0].min(fitted[1]), fitted[0].max(fitted[1]));
+    assert!(fewer >= 1 && more <= 3 * fewer + 2, "fits shared in turn: {fitted:?}");
+
+    // One /diagnostics status per input, named for it.
+    let diags = result["diagnostics"].as_array().unwrap();
+    let last = diags.last().expect("diagnostics received");
+    let names: Vec<&str> = last["status"].as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
+    assert_eq!(names, [format!("lidar_upsampler: upsampler {TOPIC}"), format!("lidar_upsampler: upsampler {KITTI}")]);
+}

@@ -1,9 +1,8 @@
 //! Value tests of the metrics: Chamfer distance against brute force and hand-computed cases, approximate-matching
 //! EMD against hand-worked rounds and a dense reference port, and the gradients against finite differences.
 
-use lidar_upsampler::metrics::{
-    approx_match, chamfer, chamfer_gradient, emd, score_points, FrameScore, NearestNeighbors,
-};
+use lidar_upsampler::cloud::NearestNeighbors;
+use lidar_upsampler::metrics::{approx_match, chamfer, chamfer_gradient, emd, score_points, FrameScore};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -10,10 +10,11 @@ use std::process::Command;
 
 use common::{data, run_python};
 use lidar_upsampler::bag::{cdr, BagReader, BagWriter, MessageSchema, Storage};
+use lidar_upsampler::bag_upsampling::{resolve_config, upsample_bag, BagUpsampleOptions, ScheduleChoice};
 use lidar_upsampler::cloud::{decode, encode, Cloud, Header, PointCloud2, Time};
 use lidar_upsampler::model::ModelKind;
-use lidar_upsampler::offline::{resolve_config, upsample_bag, BagUpsampleOptions, ScheduleChoice};
-use lidar_upsampler::pipeline::{OutputKind, Parameters, Upsampler, UpsamplerConfig};
+use lidar_upsampler::params_file::{read_params_file, DEFAULT_NODE_FQN};
+use lidar_upsampler::pipeline::{OutputKind, Upsampler, UpsamplerConfig};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -334,11 +335,11 @@ fn the_config_files_are_params_files_with_every_parameter_commented() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
     for name in ["default.yaml", "realtime.yaml", "quality.yaml"] {
         let path = dir.join(name);
-        let params = Parameters::from_params_file(&path, "/lidar_upsampler").unwrap();
+        let params = read_params_file(&path, DEFAULT_NODE_FQN).unwrap();
         UpsamplerConfig::from_parameters(&UpsamplerConfig::default(), &params)
             .unwrap_or_else(|e| panic!("{name}: {e}"));
-        for engine_parameter in lidar_upsampler::pipeline::params::ENGINE_PARAMETERS {
-            assert!(params.get(engine_parameter).is_some(), "{name} lacks {engine_parameter}");
+        for row in lidar_upsampler::pipeline::params::engine_table() {
+            assert!(params.get(row.name).is_some(), "{name} lacks {}", row.name);
         }
         // Every leaf parameter line has a comment line right above it.
         let text = std::fs::read_to_string(&path).unwrap();

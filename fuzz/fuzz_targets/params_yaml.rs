@@ -3,12 +3,12 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use lidar_upsampler::pipeline::Parameters;
+use lidar_upsampler::params_file::{parse_params_yaml, DEFAULT_NODE_FQN};
 use lidar_upsampler::ros::parameters;
 
 fuzz_target!(|bytes: &[u8]| {
     let Ok(text) = std::str::from_utf8(bytes) else { return };
-    let Ok(params) = Parameters::from_params_yaml(text, "/lidar_upsampler") else { return };
+    let Ok(params) = parse_params_yaml(text, DEFAULT_NODE_FQN) else { return };
     if let Ok(resolved) = parameters::resolve(&params) {
         resolved.engine.model.settings.validate().expect("resolved settings are valid");
     }

@@ -7,6 +7,7 @@ use libfuzzer_sys::fuzz_target;
 use lidar_upsampler::pipeline::Parameters;
 use lidar_upsampler::ros::args::{ParamSource, RosArgs};
 use lidar_upsampler::ros::names::NameResolver;
+use lidar_upsampler::ros::node::DEFAULT_NODE_NAME;
 use lidar_upsampler::ros::parameters;
 
 fuzz_target!(|bytes: &[u8]| {
@@ -14,7 +15,7 @@ fuzz_target!(|bytes: &[u8]| {
     let args: Vec<&str> = text.split('\0').collect();
     let Ok((ros, _rest)) = RosArgs::parse(&args) else { return };
     let namespace = ros.namespace.clone().unwrap_or_else(|| "/".to_string());
-    let node_name = ros.node_name.clone().unwrap_or_else(|| "lidar_upsampler".to_string());
+    let node_name = ros.node_name.clone().unwrap_or_else(|| DEFAULT_NODE_NAME.to_string());
     if let Ok(resolver) = NameResolver::new(&namespace, &node_name, &ros.remaps) {
         for topic in ["points_in", "points_out", "/tf", "~/get_parameters"] {
             let _ = resolver.resolve(topic);

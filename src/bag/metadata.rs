@@ -108,7 +108,7 @@ pub(crate) struct TopicMetadata {
     #[serde(rename = "type")]
     pub type_name: String,
     pub serialization_format: String,
-    pub offered_qos_profiles: serde_yaml::Value,
+    pub offered_qos_profiles: serde_norway::Value,
     pub type_description_hash: String,
 }
 
@@ -126,7 +126,7 @@ impl BagInfo {
     pub fn read(dir: &Path) -> Result<Self, BagError> {
         let path = dir.join("metadata.yaml");
         let text = std::fs::read_to_string(&path).map_err(|e| BagError::io(&path, e))?;
-        let file: MetadataFile = serde_yaml::from_str(&text)
+        let file: MetadataFile = serde_norway::from_str(&text)
             .map_err(|e| BagError::Metadata { path: path.clone(), message: e.to_string() })?;
         Ok(file.rosbag2_bagfile_information)
     }
@@ -174,12 +174,12 @@ impl BagInfo {
     /// The metadata.yaml document.
     pub fn to_yaml(&self) -> String {
         let file = MetadataFile { rosbag2_bagfile_information: self.clone() };
-        serde_yaml::to_string(&file).expect("metadata serialises to YAML")
+        serde_norway::to_string(&file).expect("metadata serialises to YAML")
     }
 
     /// The inner map alone, as rosbag2 embeds it in its storage files.
     pub fn to_embedded_yaml(&self) -> String {
-        serde_yaml::to_string(self).expect("metadata serialises to YAML")
+        serde_norway::to_string(self).expect("metadata serialises to YAML")
     }
 }
 
@@ -211,7 +211,7 @@ mod tests {
             relative_file_paths: vec!["a_0.db3".into()],
             ..BagInfo::default()
         };
-        let back: MetadataFile = serde_yaml::from_str(&info.to_yaml()).unwrap();
+        let back: MetadataFile = serde_norway::from_str(&info.to_yaml()).unwrap();
         let back = back.rosbag2_bagfile_information;
         assert_eq!((back.version, back.message_count), (9, 3));
         assert_eq!(back.relative_file_paths, ["a_0.db3"]);

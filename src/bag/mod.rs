@@ -22,6 +22,7 @@
 pub mod cdr;
 mod error;
 pub mod info;
+#[allow(unsafe_code)] // memory-maps the storage file
 mod mcap_reader;
 mod mcap_records;
 mod mcap_writer;

@@ -159,7 +159,7 @@ impl BagWriter {
                         name: t.name.clone(),
                         type_name: t.type_name.clone(),
                         serialization_format: t.serialization_format.clone(),
-                        offered_qos_profiles: serde_yaml::Value::String(t.offered_qos_profiles.clone()),
+                        offered_qos_profiles: serde_norway::Value::String(t.offered_qos_profiles.clone()),
                         type_description_hash: t.type_description_hash.clone(),
                     },
                     message_count: t.message_count,

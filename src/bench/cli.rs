@@ -6,7 +6,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::{run, BenchOptions};
 use crate::model::ModelKind;
-use crate::pipeline::{Parameters, UpsamplerConfig};
+use crate::params_file::{read_params_file, DEFAULT_NODE_FQN};
+use crate::pipeline::UpsamplerConfig;
 
 /// `lidar_upsampler bench --bag DIR --topic T [--config config/realtime.yaml] [--json OUT]`
 #[derive(Debug, Clone, clap::Args)]
@@ -21,7 +22,7 @@ pub struct BenchArgs {
     #[arg(long, default_value = "config/realtime.yaml")]
     pub config: PathBuf,
     /// The scene model (overrides the params file's `model`).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = crate::cli_args::model_kind())]
     pub model: Option<ModelKind>,
     /// The reference runs this many times the compute.
     #[arg(long, default_value_t = 20)]
@@ -42,7 +43,7 @@ pub struct BenchArgs {
 
 pub fn run_bench_command(args: &BenchArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.reference_scale >= 1, "--reference-scale must be at least 1");
-    let params = Parameters::from_params_file(&args.config, crate::offline::NODE_NAME)?;
+    let params = read_params_file(&args.config, DEFAULT_NODE_FQN)?;
     let mut config = UpsamplerConfig::from_parameters(&UpsamplerConfig::default(), &params)?;
     if let Some(model) = args.model {
         config.model.kind = model;

@@ -1,17 +1,20 @@
 //! `Cloud`: the point cloud every part of the engine works on — xyz as `f32`, every other PointField as a typed
 //! attribute column keyed by its name, the per-point capture time (if the layout has one), frame and stamp — plus
-//! the `PointCloud2` codec and point sampling.
+//! the `PointCloud2` codec, point sampling, and the k-d tree nearest-neighbour index that ICP, the losses,
+//! blending, outlier removal and the metrics share.
 //!
 //! A `Cloud` remembers the byte layout it was decoded from (`PointLayout`), so a synthetic sweep built from it is
 //! encoded back with exactly the sensor's fields, offsets, datatypes and endianness.
 
 pub mod codec;
 pub mod message;
+pub mod neighbors;
 pub mod sampling;
 pub mod voxel_key;
 
 pub use codec::{decode, encode, CodecError, DecodeReport};
 pub use message::{Header, PointCloud2, PointField, Time};
+pub use neighbors::{KNearest, Nearest, NearestNeighbors};
 
 /// The eight `sensor_msgs/PointField` datatypes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use super::{run_demo, DemoFiles, DemoOptions, DEFAULT_MODEL};
 use crate::model::{ModelKind, ModelSettings};
-use crate::offline::NODE_NAME;
-use crate::pipeline::{Parameters, UpsamplerConfig};
+use crate::params_file::{read_params_file, DEFAULT_NODE_FQN};
+use crate::pipeline::UpsamplerConfig;
 
 /// `lidar_upsampler demo [--out DIR] [--model M] …`
 #[derive(Debug, Clone, clap::Args)]
@@ -15,7 +15,7 @@ pub struct DemoArgs {
     #[arg(long, default_value = "demo_out")]
     pub out: PathBuf,
     /// The model to show (copy-nearest and rigid are always scored next to it).
-    #[arg(long, value_enum, default_value_t = DEFAULT_MODEL)]
+    #[arg(long, value_parser = crate::cli_args::model_kind(), default_value_t = DEFAULT_MODEL)]
     pub model: ModelKind,
     /// Length of the simulated drive (s).
     #[arg(long, default_value_t = 3.0)]
@@ -39,7 +39,7 @@ impl DemoArgs {
         anyhow::ensure!(self.seconds > 0.0 && self.seconds <= 60.0, "--seconds must lie in (0, 60]");
         let settings = match &self.config {
             Some(path) => {
-                let params = Parameters::from_params_file(path, NODE_NAME)?;
+                let params = read_params_file(path, DEFAULT_NODE_FQN)?;
                 UpsamplerConfig::from_parameters(&UpsamplerConfig::default(), &params)?.model.settings
             }
             None => ModelSettings::default(),

@@ -14,10 +14,10 @@ use super::runs::{engine_config, run_engine, ModelRun};
 use super::scenario::{Scenario, ScenarioConfig};
 use super::scoring::{point_errors, score_all, ScoringConfig, SweepScore};
 use super::summary::{DemoSummary, ModelSummary};
+use crate::bag_upsampling::{median_ms, remove_bag};
 use crate::cloud::{Cloud, Time};
 use crate::metrics::FrameScore;
 use crate::model::{ModelKind, ModelSettings};
-use crate::offline::{median_ms, remove_bag};
 
 /// The model the demo shows when none is asked for: the best one available.
 pub const DEFAULT_MODEL: ModelKind = ModelKind::Rigid;

@@ -12,7 +12,8 @@ use rayon::prelude::*;
 
 use crate::cloud::sampling::random_indices;
 use crate::cloud::Cloud;
-use crate::metrics::{chamfer, emd, FrameScore, NearestNeighbors};
+use crate::cloud::NearestNeighbors;
+use crate::metrics::{chamfer, emd, FrameScore};
 
 /// How sweeps are scored.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use super::neighbors::NearestNeighbors;
+use crate::cloud::NearestNeighbors;
 
 /// CD(X, Y) with squared distances; `NaN` if either cloud is empty.
 pub fn chamfer(x: &[[f32; 3]], y: &[[f32; 3]]) -> f32 {

@@ -1,15 +1,13 @@
-//! Scores between point clouds with the papers' definitions (DESIGN §6): Chamfer distance on k-d tree nearest
-//! neighbours, the approximate-matching EMD of Fan et al., and the per-frame score the evaluation reports.
+//! Scores between point clouds with the papers' definitions (README, "Accuracy"): Chamfer distance on k-d tree nearest
+//! neighbours (`cloud::NearestNeighbors`), the approximate-matching EMD of Fan et al., and the per-frame score the evaluation reports.
 
 mod chamfer;
 mod emd;
 mod fast_exp;
-mod neighbors;
 mod replay_score;
 mod score;
 
 pub use chamfer::{chamfer, chamfer_gradient, chamfer_with_trees};
 pub use emd::{approx_match, emd, ApproxMatch, MatchedRow};
-pub use neighbors::{KNearest, Nearest, NearestNeighbors};
 pub use replay_score::{above_ground, ground_height, sweep_score, SweepScore, F_THRESHOLD};
 pub use score::{score, score_points, FrameScore};

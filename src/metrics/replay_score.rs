@@ -1,4 +1,4 @@
-//! The replay protocol's per-sweep scores (DESIGN §6): Chamfer on every point, Chamfer above the ground, and the
+//! The replay protocol's per-sweep scores (README, "Accuracy at full resolution"): Chamfer on every point, Chamfer above the ground, and the
 //! F-score at a distance threshold, all at full resolution, computed from one pair of k-d trees.
 //!
 //! The F-score is the harmonic mean of precision (the share of synthetic points within the threshold of a real
@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 
-use super::neighbors::NearestNeighbors;
+use crate::cloud::NearestNeighbors;
 
 /// Radius (m, horizontal) of the truth points whose z gives the ground height.
 pub const GROUND_RADIUS: f32 = 20.0;

@@ -16,7 +16,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::NearestNeighbors;
+use crate::cloud::NearestNeighbors;
 
 /// Settings of the blend.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

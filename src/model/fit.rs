@@ -247,7 +247,7 @@ struct Fitted<N> {
     /// Per sweep, the points whose residual is applied (`None`: all).
     moving: Option<Vec<Vec<bool>>>,
     /// k-d trees of the sweeps in their own frames, built when an ego-motion blend first needs one.
-    trees: [Option<crate::metrics::NearestNeighbors>; 4],
+    trees: [Option<crate::cloud::NearestNeighbors>; 4],
     times: WindowTimes,
     /// The middle frames' points followed through the window (the `trajectory` assembly), built on first use.
     trajectories: [Option<Trajectories>; 2],
@@ -445,7 +445,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                     let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
                     let other_to_sensor = to_sensor * fitted.poses[other];
                     let raw = &fitted.sweeps[other].xyz;
-                    let tree = fitted.trees[other].get_or_insert_with(|| crate::metrics::NearestNeighbors::new(raw));
+                    let tree = fitted.trees[other].get_or_insert_with(|| crate::cloud::NearestNeighbors::new(raw));
                     near.xyz = blend_towards_registered(&near.xyz, tree, raw, &other_to_sensor, weight as f32, radius);
                     // Last, the ground along the nearer sweep's own rays.
                     let ground = &self.config.ego_motion.ground_rays;
@@ -455,7 +455,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 } else if weight > 0.0 {
                     // Without ego-motion the sweeps share the frame the network warps in.
                     let far = self.warped_points(other, stamp)?;
-                    let tree = crate::metrics::NearestNeighbors::new(&far);
+                    let tree = crate::cloud::NearestNeighbors::new(&far);
                     let same = |p: &[f32; 3]| *p;
                     near.xyz =
                         blend_towards(&near.xyz, &tree, &far, same, same, weight as f32, self.config.blend_radius);

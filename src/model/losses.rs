@@ -8,7 +8,8 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::{approx_match, chamfer_gradient, ApproxMatch, KNearest, NearestNeighbors};
+use crate::cloud::{KNearest, NearestNeighbors};
+use crate::metrics::{approx_match, chamfer_gradient, ApproxMatch};
 
 /// Loss weights and their cost controls.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

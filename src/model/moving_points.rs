@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::shared_flow::voxel_groups;
-use crate::metrics::NearestNeighbors;
+use crate::cloud::NearestNeighbors;
 
 /// Settings of the moving-point test.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

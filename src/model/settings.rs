@@ -5,15 +5,14 @@
 //!   icp: { voxel: 0.4, max_correspondence: 0.8 }
 //! ```
 //! Every key is optional (defaults fill the rest); unknown keys are errors, so a typo is not silently ignored.
-
-use std::path::Path;
+//! Reading them from a file is the doors' business (`params_file`).
 
 use super::neuralpci::{neuralpci, NeuralPciConfig};
 use super::neurogauss::{neurogauss, NeuroGaussConfig};
-use super::{ModelError, NearestSweep, RigidConfig, RigidEgoMotion, SceneModel};
+use super::{NearestSweep, RigidConfig, RigidEgoMotion, SceneModel};
 
 /// The models `eval`, `bag` and the node can run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelKind {
     /// Copy the nearest real sweep.
@@ -27,13 +26,30 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
+    pub const ALL: [ModelKind; 4] = [ModelKind::Nearest, ModelKind::Rigid, ModelKind::Neuralpci, ModelKind::Neurogauss];
+    /// The names of [`Self::ALL`], in that order.
+    pub const NAMES: [&'static str; 4] = ["nearest", "rigid", "neuralpci", "neurogauss"];
+
     pub fn name(self) -> &'static str {
-        match self {
-            ModelKind::Nearest => "nearest",
-            ModelKind::Rigid => "rigid",
-            ModelKind::Neuralpci => "neuralpci",
-            ModelKind::Neurogauss => "neurogauss",
-        }
+        Self::NAMES[self as usize]
+    }
+}
+
+impl std::fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A model by its name (`nearest`, `rigid`, `neuralpci`, `neurogauss`; any case).
+impl std::str::FromStr for ModelKind {
+    type Err = String;
+
+    fn from_str(name: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name().eq_ignore_ascii_case(name))
+            .ok_or_else(|| format!("'{name}' is not one of {}", Self::NAMES.join(", ")))
     }
 }
 
@@ -47,24 +63,6 @@ pub struct ModelSettings {
 }
 
 impl ModelSettings {
-    /// Reads settings from a YAML file: either a ROS 2 params file (the node's `config/*.yaml`; its
-    /// `model_settings.*` parameters are used) or a bare `ModelSettings` map.
-    pub fn from_yaml_file(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ModelError::Config(format!("cannot read {}: {e}", path.display())))?;
-        if text.contains("ros__parameters") {
-            let params = crate::pipeline::Parameters::from_params_yaml(&text, "/lidar_upsampler")
-                .map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
-            let config = crate::pipeline::UpsamplerConfig::from_parameters(&Default::default(), &params)
-                .map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
-            return Ok(config.model.settings);
-        }
-        let settings: Self =
-            serde_yaml::from_str(&text).map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
-        settings.validate().map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
-        Ok(settings)
-    }
-
     /// A fresh, unfitted model of the given kind.
     /// The same model at `scale`× the compute: learned models fit `scale`× the iterations from a fresh network
     /// (no warm start, no early stop); the rigid baseline runs `scale`× the ICP iterations.
@@ -93,23 +91,24 @@ impl ModelSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::fit::Assembly;
 
     #[test]
-    fn yaml_settings_override_defaults_and_reject_typos() {
-        let s: ModelSettings = serde_yaml::from_str("rigid:\n  icp:\n    voxel: 0.25\n").unwrap();
-        assert_eq!(s.rigid.icp.voxel, 0.25);
-        assert_eq!(s.rigid.icp.max_iterations, RigidConfig::default().icp.max_iterations);
-        assert!(serde_yaml::from_str::<ModelSettings>("rigid:\n  icp:\n    voxle: 0.25\n").is_err());
+    fn model_kinds_by_name() {
+        for (i, kind) in ModelKind::ALL.into_iter().enumerate() {
+            assert_eq!(kind.name().to_uppercase().parse::<ModelKind>(), Ok(kind));
+            assert_eq!(kind as usize, i, "NAMES is indexed by the variant");
+        }
+        assert_eq!(
+            "magic".parse::<ModelKind>().unwrap_err(),
+            "'magic' is not one of nearest, rigid, neuralpci, neurogauss"
+        );
     }
 
     #[test]
-    fn the_dhb_settings_file_follows_points_through_the_window() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/dhb.yaml");
-        let s = ModelSettings::from_yaml_file(&path).unwrap();
-        for fit in [s.neurogauss.fit, s.neuralpci.fit] {
-            assert_eq!((fit.assembly, fit.iterations, fit.losses.emd_weight), (Assembly::Trajectory, 300, 50.0));
-        }
-        assert_eq!((s.neurogauss.gaussians, s.neuralpci.width), (64, 128));
+    fn yaml_settings_override_defaults_and_reject_typos() {
+        let s: ModelSettings = serde_norway::from_str("rigid:\n  icp:\n    voxel: 0.25\n").unwrap();
+        assert_eq!(s.rigid.icp.voxel, 0.25);
+        assert_eq!(s.rigid.icp.max_iterations, RigidConfig::default().icp.max_iterations);
+        assert!(serde_norway::from_str::<ModelSettings>("rigid:\n  icp:\n    voxle: 0.25\n").is_err());
     }
 }

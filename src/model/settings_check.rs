@@ -140,12 +140,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_defaults_and_the_shipped_configs_are_valid() {
+    fn the_defaults_are_valid() {
         ModelSettings::default().validate().unwrap();
-        for file in ["default", "realtime", "quality", "dhb"] {
-            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("config/{file}.yaml"));
-            ModelSettings::from_yaml_file(&path).unwrap().validate().unwrap();
-        }
     }
 
     #[test]

@@ -28,7 +28,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::{approx_match, NearestNeighbors};
+use crate::cloud::NearestNeighbors;
+use crate::metrics::approx_match;
 
 /// Frames up to this size are snapped with the approximate EMD match under [`Snap::Auto`] (its ten rounds each
 /// evaluate all n·m distances three times: about 2 s per frame at 8192 points on two cores, measured as the

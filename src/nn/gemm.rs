@@ -4,7 +4,8 @@
 //! hand-written backward needs (`A·B` forward, `Aᵀ·B` weight gradients, `A·Bᵀ` input gradients). Every call is
 //! single-threaded: callers parallelise over row chunks. [`CpuGemm`] implements it with one of two crates: `gemm`
 //! (built with its `x86-v4` AVX-512 kernels) is the faster one where the CPU has AVX-512, `matrixmultiply` is faster
-//! everywhere else (DESIGN.md §3); [`CpuGemm::detect`] picks by CPU.
+//! everywhere else (measured on this project's layer shapes: `cargo bench --bench nn`); [`CpuGemm::detect`] picks
+//! by CPU.
 
 use super::matrix::{MatMut, MatRef};
 

@@ -14,21 +14,27 @@ pub struct Matrix {
     data: Vec<f32>,
 }
 
+/// `rows × cols`, refusing a product that overflows: a wrapped size could match a short slice, and the GEMM
+/// kernels derive their strides from the shape.
+fn element_count(rows: usize, cols: usize) -> usize {
+    rows.checked_mul(cols).unwrap_or_else(|| panic!("a {rows}×{cols} matrix has more elements than usize holds"))
+}
+
 impl Matrix {
     /// A `rows × cols` matrix of zeros.
     pub fn zeros(rows: usize, cols: usize) -> Self {
-        Self { rows, cols, data: vec![0.0; rows * cols] }
+        Self { rows, cols, data: vec![0.0; element_count(rows, cols)] }
     }
 
     /// Wraps row-major `data`; panics unless it holds exactly `rows × cols` values.
     pub fn from_vec(rows: usize, cols: usize, data: Vec<f32>) -> Self {
-        assert_eq!(data.len(), rows * cols, "matrix data length does not match {rows}×{cols}");
+        assert_eq!(data.len(), element_count(rows, cols), "matrix data length does not match {rows}×{cols}");
         Self { rows, cols, data }
     }
 
     /// A matrix whose entry `(i, j)` is `f(i, j)`.
     pub fn from_fn(rows: usize, cols: usize, mut f: impl FnMut(usize, usize) -> f32) -> Self {
-        let data = (0..rows * cols).map(|index| f(index / cols, index % cols)).collect();
+        let data = (0..element_count(rows, cols)).map(|index| f(index / cols, index % cols)).collect();
         Self { rows, cols, data }
     }
 
@@ -68,7 +74,7 @@ impl Matrix {
     pub fn resize(&mut self, rows: usize, cols: usize) {
         self.rows = rows;
         self.cols = cols;
-        self.data.resize(rows * cols, 0.0);
+        self.data.resize(element_count(rows, cols), 0.0);
     }
 
     pub fn view(&self) -> MatRef<'_> {
@@ -91,7 +97,7 @@ pub struct MatRef<'a> {
 impl<'a> MatRef<'a> {
     /// Views `data` as a `rows × cols` matrix; panics unless it holds exactly `rows × cols` values.
     pub fn new(rows: usize, cols: usize, data: &'a [f32]) -> Self {
-        assert_eq!(data.len(), rows * cols, "matrix data length does not match {rows}×{cols}");
+        assert_eq!(data.len(), element_count(rows, cols), "matrix data length does not match {rows}×{cols}");
         Self { rows, cols, data }
     }
 
@@ -132,7 +138,7 @@ pub struct MatMut<'a> {
 impl<'a> MatMut<'a> {
     /// Views `data` as a `rows × cols` matrix; panics unless it holds exactly `rows × cols` values.
     pub fn new(rows: usize, cols: usize, data: &'a mut [f32]) -> Self {
-        assert_eq!(data.len(), rows * cols, "matrix data length does not match {rows}×{cols}");
+        assert_eq!(data.len(), element_count(rows, cols), "matrix data length does not match {rows}×{cols}");
         Self { rows, cols, data }
     }
 
@@ -203,5 +209,12 @@ mod tests {
     #[should_panic(expected = "does not match")]
     fn wrong_length_is_rejected() {
         let _ = MatRef::new(2, 2, &[0.0; 3]);
+    }
+
+    #[test]
+    #[should_panic(expected = "more elements than usize holds")]
+    fn a_shape_whose_size_wraps_is_rejected() {
+        // (2^63 + 1) × 2 wraps to 2: without the check it would view a 2-element slice as a huge matrix.
+        let _ = MatRef::new((1 << 63) + 1, 2, &[0.0; 2]);
     }
 }

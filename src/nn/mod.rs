@@ -38,6 +38,7 @@ pub mod activation;
 pub mod adam;
 pub mod concat;
 pub mod fourier;
+#[allow(unsafe_code)] // the GEMM kernels take raw pointers and strides
 pub mod gemm;
 pub mod gradcheck;
 pub mod linear;

@@ -45,11 +45,6 @@ pub struct TriggerConfig {
     pub span_s: f64,
 }
 
-/// Allowed `TriggerConfig::queue_depth`.
-pub const TRIGGER_QUEUE_RANGE: std::ops::RangeInclusive<usize> = 1..=100_000;
-/// Allowed `TriggerConfig::span_s` (s).
-pub const TRIGGER_SPAN_RANGE: std::ops::RangeInclusive<f64> = 0.001..=86_400.0;
-
 impl Default for TriggerConfig {
     fn default() -> Self {
         Self { queue_depth: 300, span_s: 10.0 }

@@ -2,6 +2,7 @@
 //! of output stamps, composed in [`Upsampler`] from one [`UpsamplerConfig`].
 
 pub mod config;
+pub mod param_table;
 pub mod params;
 pub mod schedule;
 pub mod tf_buffer;
@@ -9,6 +10,7 @@ pub mod upsampler;
 pub mod window;
 
 pub use config::{ModelConfig, OutputConfig, TriggerConfig, UpsamplerConfig};
+pub use param_table::{engine_parameters, Allowed, ParamDef, ParamType};
 pub use params::{ParamError, Parameters};
 pub use schedule::Schedule;
 pub use upsampler::{Output, OutputKind, Upsampler, UpsamplerStats};

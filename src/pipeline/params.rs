@@ -1,20 +1,18 @@
-//! Parameters as ROS 2 knows them — a flat map of dotted names to values — read from params files
-//! (`node_name: ros__parameters:` YAML, `/**` wildcards, nested maps flattened with dots) and `-p name:=value`,
-//! and mapped onto an [`UpsamplerConfig`]. ROS-free, so `bag` and `demo` read the node's params files too.
+//! Parameters as ROS 2 knows them — a flat map of dotted names to values, as params files (read by
+//! `params_file`, on the door side) and `-p name:=value` give them — mapped onto an [`UpsamplerConfig`].
 //!
-//! Engine parameters (see `config/default.yaml` for the commented list):
-//! `model`, `interval`, `max_gap_s`, `upsample_factor`, `output_rate_hz`, `trigger_topic` (non-empty selects
-//! trigger mode; `trigger_type` says its message type; `trigger_queue_depth` and `trigger_span_s` bound the
-//! stamps waiting for their interval), `publish_originals`, `fill_edges`, and
-//! `model_settings.<kind>.<…>` for the model's own settings (the YAML of `ModelSettings`, flattened).
+//! The engine parameters are the rows of `param_table` (checked against them here) and
+//! `model_settings.<kind>.<…>` for the model's own settings (the YAML of `ModelSettings`, flattened; checked by
+//! `ModelSettings::validate`).
 //! Precedence of the schedule: a trigger topic, else `output_rate_hz > 0`, else `upsample_factor`.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::sync::OnceLock;
 
-use serde_yaml::{Mapping, Value};
+use serde_norway::{Mapping, Value};
 
 use super::config::UpsamplerConfig;
+use super::param_table::{engine_parameters, find, ParamDef};
 use super::schedule::Schedule;
 use super::window::Interval;
 use crate::model::{ModelKind, ModelSettings};
@@ -38,68 +36,9 @@ pub struct Parameters {
     values: BTreeMap<String, Value>,
 }
 
-fn flatten(prefix: &str, value: &Value, out: &mut BTreeMap<String, Value>) {
-    match value {
-        Value::Mapping(map) => {
-            for (k, v) in map {
-                let key = match k {
-                    Value::String(s) => s.clone(),
-                    other => serde_yaml::to_string(other).unwrap_or_default().trim().to_string(),
-                };
-                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
-                flatten(&name, v, out);
-            }
-        }
-        other => {
-            out.insert(prefix.to_string(), other.clone());
-        }
-    }
-}
-
-/// Does a params-file key (`/**`, `node`, `/ns/node`, `/**/node`) address the node `fqn` (`/ns/node`)?
-fn addresses(key: &str, fqn: &str) -> bool {
-    let node = fqn.rsplit('/').next().unwrap_or(fqn);
-    key == "/**"
-        || key == "**"
-        || key == node
-        || key == fqn
-        || key == format!("/{node}")
-        || key == format!("/**/{node}")
-}
-
 impl Parameters {
     pub fn new() -> Self {
         Self::default()
-    }
-
-    /// Reads the parameters a params file gives the node `fqn` (e.g. `/lidar_upsampler` or `/ns/name`): the
-    /// wildcard entries first, then the node's own, which override them.
-    pub fn from_params_file(path: &Path, fqn: &str) -> Result<Self, ParamError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ParamError::File(format!("cannot read params file {}: {e}", path.display())))?;
-        Self::from_params_yaml(&text, fqn).map_err(|e| match e {
-            ParamError::File(m) => ParamError::File(format!("{}: {m}", path.display())),
-            other => other,
-        })
-    }
-
-    pub fn from_params_yaml(text: &str, fqn: &str) -> Result<Self, ParamError> {
-        let doc: Value = serde_yaml::from_str(text).map_err(|e| ParamError::File(e.to_string()))?;
-        let Value::Mapping(nodes) = doc else {
-            return Err(ParamError::File("expected a map of node names to `ros__parameters`".into()));
-        };
-        let mut params = Self::new();
-        let entries: Vec<(&str, &Value)> =
-            nodes.iter().filter_map(|(k, v)| k.as_str().map(|k| (k, v))).filter(|(k, _)| addresses(k, fqn)).collect();
-        let wildcard_first =
-            entries.iter().filter(|(k, _)| k.contains("**")).chain(entries.iter().filter(|(k, _)| !k.contains("**")));
-        for (key, entry) in wildcard_first {
-            let p = entry
-                .get("ros__parameters")
-                .ok_or_else(|| ParamError::File(format!("entry '{key}' has no ros__parameters")))?;
-            flatten("", p, &mut params.values);
-        }
-        Ok(params)
     }
 
     /// Sets a parameter from `name:=value` text (the value is read as YAML: `2`, `2.0`, `true`, `middle`).
@@ -107,7 +46,7 @@ impl Parameters {
         let (name, value) = assignment
             .split_once(":=")
             .ok_or_else(|| ParamError::File(format!("'{assignment}' is not name:=value")))?;
-        let value: Value = serde_yaml::from_str(value).unwrap_or_else(|_| Value::String(value.to_string()));
+        let value: Value = serde_norway::from_str(value).unwrap_or_else(|_| Value::String(value.to_string()));
         self.values.insert(name.to_string(), value);
         Ok(())
     }
@@ -176,62 +115,44 @@ impl Parameters {
     }
 }
 
-/// The engine parameters this module reads; others (topics, QoS, …) belong to the door that runs the engine.
-pub const ENGINE_PARAMETERS: [&str; 11] = [
-    "model",
-    "interval",
-    "max_gap_s",
-    "upsample_factor",
-    "output_rate_hz",
-    "trigger_topic",
-    "trigger_type",
-    "trigger_queue_depth",
-    "trigger_span_s",
-    "publish_originals",
-    "fill_edges",
-];
+/// The engine's rows of the parameter table, built once.
+pub fn engine_table() -> &'static [ParamDef] {
+    static TABLE: OnceLock<Vec<ParamDef>> = OnceLock::new();
+    TABLE.get_or_init(engine_parameters)
+}
 
 /// Is `name` an engine parameter (including `model_settings.…`)?
 pub fn is_engine_parameter(name: &str) -> bool {
-    ENGINE_PARAMETERS.contains(&name) || name.starts_with("model_settings.")
+    find(engine_table(), name).is_some() || name.starts_with("model_settings.")
+}
+
+/// Checks every parameter of `table` that `params` sets against its row (type and allowed values).
+pub fn check_against(table: &[ParamDef], params: &Parameters) -> Result<(), ParamError> {
+    for row in table {
+        if let Some(value) = params.get(row.name) {
+            row.check(value).map_err(|reason| invalid(row.name, reason))?;
+        }
+    }
+    Ok(())
 }
 
 impl UpsamplerConfig {
     /// The configuration `params` describe, starting from `base` (whose values stand where a parameter is unset).
+    /// Every engine parameter is checked against its row of the table first.
     pub fn from_parameters(base: &UpsamplerConfig, params: &Parameters) -> Result<UpsamplerConfig, ParamError> {
+        check_against(engine_table(), params)?;
         let mut c = base.clone();
         if let Some(model) = params.string("model")? {
-            c.model.kind = <ModelKind as clap::ValueEnum>::from_str(&model, true).map_err(|_| {
-                let names: Vec<String> =
-                    <ModelKind as clap::ValueEnum>::value_variants().iter().map(|k| k.name().to_string()).collect();
-                invalid("model", format!("'{model}' is not one of {}", names.join(", ")))
-            })?;
+            c.model.kind = model.parse::<ModelKind>().map_err(|reason| invalid("model", reason))?;
         }
         if let Some(interval) = params.string("interval")? {
-            c.window.interval = match interval.as_str() {
-                "middle" => Interval::Middle,
-                "latest" => Interval::Latest,
-                other => return Err(invalid("interval", format!("'{other}' is not middle or latest"))),
-            };
+            c.window.interval = if interval == "latest" { Interval::Latest } else { Interval::Middle };
         }
         if let Some(gap) = params.f64("max_gap_s")? {
-            if gap.is_nan() || gap <= 0.0 {
-                return Err(invalid("max_gap_s", "must be > 0"));
-            }
             c.window.max_gap_s = gap;
         }
         let factor = params.i64("upsample_factor")?;
-        if let Some(k) = factor {
-            if !(1..=100).contains(&k) {
-                return Err(invalid("upsample_factor", "must lie in 1..=100"));
-            }
-        }
         let rate = params.f64("output_rate_hz")?;
-        if let Some(hz) = rate {
-            if !(0.0..=1000.0).contains(&hz) {
-                return Err(invalid("output_rate_hz", "must lie in 0..=1000 (0: off)"));
-            }
-        }
         let trigger = params.string("trigger_topic")?.filter(|t| !t.is_empty());
         c.schedule = match (trigger, rate, factor) {
             (Some(_), _, _) => Schedule::Trigger,
@@ -243,19 +164,9 @@ impl UpsamplerConfig {
             },
         };
         if let Some(depth) = params.i64("trigger_queue_depth")? {
-            let range = super::config::TRIGGER_QUEUE_RANGE;
-            c.triggers.queue_depth = usize::try_from(depth).ok().filter(|d| range.contains(d)).ok_or_else(|| {
-                invalid("trigger_queue_depth", format!("{depth} is outside {}..={}", range.start(), range.end()))
-            })?;
+            c.triggers.queue_depth = depth as usize;
         }
         if let Some(span) = params.f64("trigger_span_s")? {
-            let range = super::config::TRIGGER_SPAN_RANGE;
-            if !range.contains(&span) {
-                return Err(invalid(
-                    "trigger_span_s",
-                    format!("{span} is outside {}..={} s", range.start(), range.end()),
-                ));
-            }
             c.triggers.span_s = span;
         }
         if let Some(on) = params.bool("publish_originals")? {
@@ -266,9 +177,9 @@ impl UpsamplerConfig {
         }
         let nested = params.nested("model_settings");
         if nested.as_mapping().is_some_and(|m| !m.is_empty()) {
-            let mut merged = serde_yaml::to_value(&c.model.settings).expect("settings serialise");
+            let mut merged = serde_norway::to_value(&c.model.settings).expect("settings serialise");
             merge_yaml(&mut merged, &nested);
-            c.model.settings = serde_yaml::from_value::<ModelSettings>(merged)
+            c.model.settings = serde_norway::from_value::<ModelSettings>(merged)
                 .map_err(|e| invalid("model_settings", e.to_string()))?;
         }
         c.model.settings.validate().map_err(|e| invalid(&e.name, e.reason))?;
@@ -295,39 +206,6 @@ fn merge_yaml(base: &mut Value, overlay: &Value) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    const FILE: &str = r#"
-/**:
-  ros__parameters:
-    interval: latest
-    upsample_factor: 4
-    model_settings:
-      rigid:
-        icp: { voxel: 0.3 }
-lidar_upsampler:
-  ros__parameters:
-    interval: middle
-    publish_originals: true
-other_node:
-  ros__parameters:
-    model: nearest
-"#;
-
-    #[test]
-    fn params_file_wildcards_nesting_and_precedence() {
-        let p = Parameters::from_params_yaml(FILE, "/lidar_upsampler").unwrap();
-        assert_eq!(p.string("interval").unwrap().as_deref(), Some("middle"));
-        assert_eq!(p.f64("model_settings.rigid.icp.voxel").unwrap(), Some(0.3));
-        assert!(p.get("model").is_none(), "other_node's parameters do not apply");
-        let c = UpsamplerConfig::from_parameters(&UpsamplerConfig::default(), &p).unwrap();
-        assert_eq!(c.window.interval, Interval::Middle);
-        assert_eq!(c.schedule, Schedule::Factor(4));
-        assert!(c.output.publish_originals);
-        assert_eq!(c.model.settings.rigid.icp.voxel, 0.3);
-        // Under a namespace the node-specific entry still applies by its name.
-        let q = Parameters::from_params_yaml(FILE, "/robot/lidar_upsampler").unwrap();
-        assert_eq!(q.bool("publish_originals").unwrap(), Some(true));
-    }
 
     #[test]
     fn command_line_values_and_schedule_precedence() {

@@ -389,7 +389,7 @@ impl Upsampler {
             Interval::Middle => 1,
             Interval::Latest => 2,
         };
-        self.window.stamps().get(first_filled).map(|t| Time::from_nanos(t.as_nanos() - 1))
+        self.window.stamp_at(first_filled).map(|t| Time::from_nanos(t.as_nanos() - 1))
     }
 
     /// Predicts the scheduled sweeps in (a, b) (trigger stamps in [a, b)) and releases real sweeps up to b, all

@@ -99,9 +99,9 @@ impl SweepWindow {
         self.sweeps.iter().cloned().collect()
     }
 
-    /// The sweeps' stamps, oldest first (no copy of the clouds).
-    pub fn stamps(&self) -> Vec<Time> {
-        self.sweeps.iter().map(|c| c.stamp).collect()
+    /// The stamp of the `index`-th sweep, oldest first.
+    pub fn stamp_at(&self, index: usize) -> Option<Time> {
+        self.sweeps.get(index).map(|c| c.stamp)
     }
 
     /// The newest sweep's stamp.

@@ -8,6 +8,7 @@ use std::sync::Mutex;
 use super::msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use super::worker::WorkerStatus;
 use crate::cloud::{Header, Time};
+use crate::pipeline::Schedule;
 
 /// Counters of the receive side.
 #[derive(Debug)]
@@ -47,6 +48,15 @@ impl Default for ReceiveStats {
     }
 }
 
+/// The schedule as the start line and the reports show it.
+pub fn schedule_text(s: &Schedule) -> String {
+    match s {
+        Schedule::Factor(k) => format!("factor {k}"),
+        Schedule::RateHz(hz) => format!("rate {hz} Hz"),
+        Schedule::Trigger => "trigger".into(),
+    }
+}
+
 fn kv(key: &str, value: impl ToString) -> KeyValue {
     KeyValue { key: key.to_string(), value: value.to_string() }
 }
@@ -58,6 +68,8 @@ fn opt<T: ToString>(v: Option<T>) -> String {
 /// What is reported besides the worker's status.
 pub struct Context<'a> {
     pub node: &'a str,
+    /// The input this report is about, when the node has several (`inputs`).
+    pub input: Option<&'a str>,
     pub model: &'a str,
     pub schedule: String,
     pub now: Time,
@@ -151,7 +163,10 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
         header: Header { stamp: ctx.now, frame_id: String::new() },
         status: vec![DiagnosticStatus {
             level,
-            name: format!("{}: upsampler", ctx.node.trim_start_matches('/')),
+            name: match ctx.input {
+                None => format!("{}: upsampler", ctx.node.trim_start_matches('/')),
+                Some(input) => format!("{}: upsampler {input}", ctx.node.trim_start_matches('/')),
+            },
             message,
             hardware_id: ctx.node.to_string(),
             values,
@@ -169,6 +184,7 @@ mod tests {
         receive.malformed.store(2, Ordering::Relaxed);
         let ctx = Context {
             node: "/lidar_upsampler",
+            input: None,
             model: "rigid",
             schedule: "factor 2".into(),
             now: Time::new(10, 0),
@@ -195,6 +211,7 @@ mod tests {
         let receive = ReceiveStats::default();
         let ctx = |failed_before| Context {
             node: "/n",
+            input: None,
             model: "rigid",
             schedule: "factor 2".into(),
             now: Time::new(10, 0),

@@ -72,6 +72,18 @@ pub fn type_name(full: &str) -> Option<MessageTypeName> {
     }
 }
 
+/// Every value `trigger_type` accepts: the full names of [`TRIGGER_TYPES`], then their short forms.
+pub const TRIGGER_TYPE_NAMES: [&str; 8] = [
+    "sensor_msgs/msg/Image",
+    "sensor_msgs/msg/CompressedImage",
+    "sensor_msgs/msg/CameraInfo",
+    "sensor_msgs/msg/PointCloud2",
+    "Image",
+    "CompressedImage",
+    "CameraInfo",
+    "PointCloud2",
+];
+
 /// The trigger type a parameter value names: a full name from [`TRIGGER_TYPES`] or its short form (`Image`).
 pub fn trigger_type(value: &str) -> Option<&'static str> {
     TRIGGER_TYPES.iter().copied().find(|t| *t == value || t.rsplit('/').next() == Some(value))
@@ -104,5 +116,8 @@ mod tests {
         assert_eq!(trigger_type("CameraInfo"), Some("sensor_msgs/msg/CameraInfo"));
         assert_eq!(trigger_type("sensor_msgs/msg/Image"), Some("sensor_msgs/msg/Image"));
         assert_eq!(trigger_type("Imu"), None);
+        for name in TRIGGER_TYPE_NAMES {
+            assert!(trigger_type(name).is_some(), "{name}");
+        }
     }
 }

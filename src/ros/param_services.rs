@@ -19,32 +19,40 @@ use ros2_client::rcl_interfaces::{
 use ros2_client::{Name, Node, Parameter, ParameterValue, ServiceMapping, ServiceTypeName};
 
 use super::parameters::ParamSpec;
+use crate::pipeline::Allowed;
 
 fn type_code(v: &ParameterValue) -> u8 {
     ros2_client::parameters::ParameterValue::to_parameter_type_raw(v)
 }
 
-/// The numeric range a parameter accepts, for `describe_parameters`.
-fn ranges(name: &str) -> (Vec<raw::FloatingPointRange>, Vec<raw::IntegerRange>) {
-    let f = |from_value, to_value| vec![raw::FloatingPointRange { from_value, to_value, step: 0.0 }];
-    let i = |from_value, to_value| vec![raw::IntegerRange { from_value, to_value, step: 1 }];
-    match name {
-        "upsample_factor" => (vec![], i(1, 100)),
-        "output_rate_hz" => (f(0.0, 1000.0), vec![]),
-        "input_qos_depth" | "output_qos_depth" | "queue_depth" => (vec![], i(1, 10_000)),
-        "diagnostics_period_s" => (f(0.001, 3600.0), vec![]),
-        "trigger_queue_depth" => (vec![], i(1, 100_000)),
-        "trigger_span_s" => (f(0.001, 86_400.0), vec![]),
-        _ => (vec![], vec![]),
+/// The numeric range a parameter accepts, for `describe_parameters`, from its row of the parameter table. (ROS
+/// ranges are closed: an open lower bound is given as its limit, and the description says which it is.)
+fn ranges(allowed: Allowed) -> (Vec<raw::FloatingPointRange>, Vec<raw::IntegerRange>) {
+    match allowed {
+        Allowed::Integers { min, max } => (vec![], vec![raw::IntegerRange { from_value: min, to_value: max, step: 1 }]),
+        Allowed::Numbers { min, max, .. } => {
+            (vec![raw::FloatingPointRange { from_value: min, to_value: max, step: 0.0 }], vec![])
+        }
+        Allowed::Any | Allowed::OneOf(_) => (vec![], vec![]),
+    }
+}
+
+/// The description with the allowed values where the ROS ranges cannot carry them (a set of strings, an open
+/// lower bound).
+fn described(spec: &ParamSpec) -> String {
+    match spec.allowed {
+        Allowed::OneOf(names) => format!("{} (one of: {})", spec.description, names.join(", ")),
+        Allowed::Numbers { min, max, open_min: true, .. } => format!("{} (in ({min}, {max}])", spec.description),
+        _ => spec.description.clone(),
     }
 }
 
 fn describe(specs: &[ParamSpec], node: &Node, name: &str) -> raw::ParameterDescriptor {
     let value = node.get_parameter(name);
     let spec = specs.iter().find(|s| s.name == name);
-    let (floating_point_range, integer_range) = ranges(name);
+    let (floating_point_range, integer_range) = ranges(spec.map_or(Allowed::Any, |s| s.allowed));
     let (description, read_only) = match (spec, name) {
-        (Some(s), _) => (s.description.clone(), !s.live),
+        (Some(s), _) => (described(s), !s.live),
         (None, "use_sim_time") => ("use /clock (rosgraph_msgs/Clock) as the node's time".to_string(), false),
         (None, _) => (String::new(), true),
     };
@@ -206,6 +214,25 @@ impl ParamServices {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn spec(name: &str) -> ParamSpec {
+        super::super::parameters::specs().into_iter().find(|s| s.name == name).unwrap()
+    }
+
+    #[test]
+    fn descriptions_carry_the_table_ranges() {
+        let (floats, ints) = ranges(spec("upsample_factor").allowed);
+        assert!(floats.is_empty());
+        assert_eq!((ints[0].from_value, ints[0].to_value, ints[0].step), (1, 100, 1));
+        let (floats, ints) = ranges(spec("trigger_span_s").allowed);
+        assert!(ints.is_empty());
+        assert_eq!((floats[0].from_value, floats[0].to_value), (0.001, 86_400.0));
+        let (floats, ints) = ranges(spec("model_settings.rigid.icp.voxel").allowed);
+        assert!(floats.is_empty() && ints.is_empty());
+        assert!(described(&spec("diagnostics_period_s")).ends_with("(in (0, 3600])"));
+        assert!(described(&spec("output_reliability")).ends_with("(one of: reliable, best_effort)"));
+        assert_eq!(described(&spec("queue_depth")), spec("queue_depth").description);
+    }
 
     #[test]
     fn list_follows_rclcpp() {

@@ -5,11 +5,12 @@
 //! once the node runs, because it would need new DDS entities or a new model).
 
 use ros2_client::ParameterValue;
-use serde_yaml::Value;
+use serde_norway::Value;
 
 use crate::model::ModelSettings;
-use crate::pipeline::params::is_engine_parameter;
-use crate::pipeline::{ParamError, Parameters, UpsamplerConfig};
+use crate::pipeline::param_table::find;
+use crate::pipeline::params::{check_against, engine_table, is_engine_parameter};
+use crate::pipeline::{Allowed, ParamDef, ParamError, ParamType, Parameters, UpsamplerConfig};
 
 use super::msgs;
 
@@ -21,99 +22,118 @@ pub struct ParamSpec {
     pub description: String,
     /// Can it change while the node runs?
     pub live: bool,
+    /// The values it accepts besides its type (`describe_parameters` gives the numeric ranges).
+    pub allowed: Allowed,
 }
 
-fn spec(name: &str, default: ParameterValue, description: &str, live: bool) -> ParamSpec {
-    ParamSpec { name: name.to_string(), default, description: description.to_string(), live }
+impl ParamSpec {
+    fn from_row(row: &ParamDef) -> Self {
+        let default = match (&row.default, row.kind()) {
+            // An empty list has no element type of its own.
+            (Value::Sequence(items), ParamType::StringArray) => {
+                ParameterValue::StringArray(items.iter().filter_map(|v| v.as_str().map(str::to_string)).collect())
+            }
+            (value, _) => to_parameter_value(value).expect("table defaults are parameter values"),
+        };
+        ParamSpec {
+            name: row.name.to_string(),
+            default,
+            description: row.description.to_string(),
+            live: row.live,
+            allowed: row.allowed,
+        }
+    }
 }
 
-/// The node's own parameters (not the engine's), with defaults.
-pub const NODE_PARAMETERS: [&str; 6] =
-    ["input_qos_depth", "output_qos_depth", "output_reliability", "queue_depth", "diagnostics_period_s", "odom_frame"];
+/// Inputs one node serves at most.
+pub const MAX_INPUTS: usize = 16;
 
-/// Every parameter the node declares, in a stable order. `use_sim_time` is declared by ros2-client itself.
-pub fn specs() -> Vec<ParamSpec> {
-    use ParameterValue::{Boolean, Double, Integer, String as Str};
-    let d = UpsamplerConfig::default();
-    let factor = match d.schedule {
-        crate::pipeline::Schedule::Factor(k) => k as i64,
-        _ => 2,
-    };
-    let mut out = vec![
-        spec("model", Str(d.model.kind.name().into()), "scene model: nearest, rigid, neuralpci, …", false),
-        spec(
-            "interval",
-            Str("middle".into()),
-            "window interval to fill: middle (papers, +1 sweep latency) or latest",
-            false,
+/// The allowed `output_reliability` values.
+const RELIABILITIES: [&str; 2] = ["reliable", "best_effort"];
+
+/// The node's own rows of the parameter table (the engine's are `pipeline::engine_parameters`), defaults from
+/// [`NodeSettings::default`].
+pub fn node_parameters() -> Vec<ParamDef> {
+    let d = NodeSettings::default();
+    let depth = Allowed::Integers { min: 1, max: 10_000 };
+    let row =
+        |name, default: Value, allowed, description| ParamDef { name, default, allowed, live: false, description };
+    vec![
+        row(
+            "inputs",
+            Value::Sequence(Vec::new()),
+            Allowed::Any,
+            "several LiDARs in one node: their input topics, each with its own window and schedule and its output \
+             on the input's name + /upsampled (remappable), one worker fitting them in turn; empty: the one input \
+             points_in -> points_out",
         ),
-        spec(
-            "max_gap_s",
-            Double(d.window.max_gap_s),
-            "a step between sweeps longer than this (s) resets the window",
-            false,
-        ),
-        spec(
-            "upsample_factor",
-            Integer(factor),
-            "k: k-1 evenly spaced synthetic sweeps between two real ones (1..=100)",
-            true,
-        ),
-        spec("output_rate_hz", Double(0.0), "synthetic sweeps at multiples of 1/rate (0: use upsample_factor)", true),
-        spec("trigger_topic", Str(String::new()), "non-empty: synthetic sweeps at this topic's header stamps", false),
-        spec(
+        row(
             "trigger_type",
-            Str(msgs::TRIGGER_TYPES[0].into()),
-            "trigger message type: Image, CompressedImage, CameraInfo or PointCloud2",
-            false,
+            d.trigger_type.into(),
+            Allowed::OneOf(&msgs::TRIGGER_TYPE_NAMES),
+            "the trigger topic's message type (only its header is read); the short name will do",
         ),
-        spec(
-            "trigger_queue_depth",
-            Integer(d.triggers.queue_depth as i64),
-            "trigger stamps kept waiting for their interval; the oldest are dropped beyond this (1..=100000)",
-            false,
+        row(
+            "input_qos_depth",
+            (d.input_qos_depth as i64).into(),
+            depth,
+            "points_in history depth (best effort, keep last)",
         ),
-        spec(
-            "trigger_span_s",
-            Double(d.triggers.span_s),
-            "trigger stamps further than this (s) from the newest sweep are refused (0.001..=86400)",
-            false,
-        ),
-        spec(
-            "publish_originals",
-            Boolean(d.output.publish_originals),
-            "republish the real sweeps so points_out is one uniform stream",
-            true,
-        ),
-        spec(
-            "fill_edges",
-            Boolean(d.output.fill_edges),
-            "also fill the intervals before the first window (offline use)",
-            false,
-        ),
-        spec("input_qos_depth", Integer(5), "points_in history depth (best effort, keep last)", false),
-        spec(
+        row(
             "output_qos_depth",
-            Integer(10),
+            (d.output_qos_depth as i64).into(),
+            depth,
             "points_out history depth (keep last; bounds a reliable writer's memory)",
-            false,
         ),
-        spec("output_reliability", Str("reliable".into()), "points_out reliability: reliable or best_effort", false),
-        spec("queue_depth", Integer(8), "sweeps queued for the worker; the oldest are dropped beyond this", false),
-        spec("diagnostics_period_s", Double(1.0), "period of /diagnostics (s, node clock)", false),
-        spec(
+        row(
+            "output_reliability",
+            (if d.output_reliable { "reliable" } else { "best_effort" }).into(),
+            Allowed::OneOf(&RELIABILITIES),
+            "points_out reliability",
+        ),
+        row(
+            "queue_depth",
+            (d.queue_depth as i64).into(),
+            depth,
+            "sweeps queued for the worker; beyond it the oldest is dropped",
+        ),
+        row(
+            "diagnostics_period_s",
+            d.diagnostics_period_s.into(),
+            Allowed::Numbers { min: 0.0, max: 3600.0, open_min: true, unit: "s" },
+            "the /diagnostics period (node clock)",
+        ),
+        row(
             "odom_frame",
-            Str(String::new()),
-            "fixed frame of the sensor's poses from /tf and /tf_static ('': register the sweeps)",
-            false,
+            "".into(),
+            Allowed::Any,
+            "non-empty: ego-motion from /tf and /tf_static, the sensor's pose in this fixed frame; empty: registration",
         ),
-    ];
-    let settings = serde_yaml::to_value(ModelSettings::default()).expect("settings serialise");
+    ]
+}
+
+/// The node's rows, built once.
+pub fn node_table() -> &'static [ParamDef] {
+    static TABLE: std::sync::OnceLock<Vec<ParamDef>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(node_parameters)
+}
+
+/// Every parameter the node declares, in a stable order: the engine's rows, the node's, then every model
+/// setting (checked by `ModelSettings::validate`). `use_sim_time` is declared by ros2-client itself.
+pub fn specs() -> Vec<ParamSpec> {
+    let mut out: Vec<ParamSpec> = engine_table().iter().chain(node_table()).map(ParamSpec::from_row).collect();
+    let settings = serde_norway::to_value(ModelSettings::default()).expect("settings serialise");
     let mut flat = Vec::new();
     flatten("model_settings", &settings, &mut flat);
     for (name, value) in flat {
         if let Some(default) = to_parameter_value(&value) {
-            out.push(spec(&name, default, "model setting (see the model's YAML settings)", false));
+            out.push(ParamSpec {
+                name,
+                default,
+                description: "model setting (see the model's YAML settings)".into(),
+                live: false,
+                allowed: Allowed::Any,
+            });
         }
     }
     out
@@ -176,6 +196,10 @@ pub fn to_yaml(value: &ParameterValue) -> Value {
 fn coerce(declared: &ParameterValue, value: ParameterValue) -> ParameterValue {
     match (declared, value) {
         (ParameterValue::Double(_), ParameterValue::Integer(i)) => ParameterValue::Double(i as f64),
+        // `[]` reads as an empty list of booleans.
+        (ParameterValue::StringArray(_), ParameterValue::BooleanArray(v)) if v.is_empty() => {
+            ParameterValue::StringArray(Vec::new())
+        }
         (_, v) => v,
     }
 }
@@ -183,6 +207,8 @@ fn coerce(declared: &ParameterValue, value: ParameterValue) -> ParameterValue {
 /// The node's own settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeSettings {
+    /// The input topics (`inputs`); empty: the one input `points_in`.
+    pub inputs: Vec<String>,
     pub input_qos_depth: usize,
     pub output_qos_depth: usize,
     pub output_reliable: bool,
@@ -195,34 +221,33 @@ pub struct NodeSettings {
     pub odom_frame: Option<String>,
 }
 
+impl Default for NodeSettings {
+    fn default() -> Self {
+        Self {
+            inputs: Vec::new(),
+            input_qos_depth: 5,
+            output_qos_depth: 10,
+            output_reliable: true,
+            queue_depth: 8,
+            diagnostics_period_s: 1.0,
+            trigger_type: msgs::TRIGGER_TYPES[0],
+            trigger_topic: None,
+            odom_frame: None,
+        }
+    }
+}
+
 fn invalid(name: &str, reason: &str) -> ParamError {
     ParamError::Invalid { name: name.to_string(), reason: reason.to_string() }
 }
 
-fn depth(params: &Parameters, name: &str, default: usize) -> Result<usize, ParamError> {
-    match params.i64(name)? {
-        None => Ok(default),
-        Some(d) if (1..=10_000).contains(&d) => Ok(d as usize),
-        Some(_) => Err(invalid(name, "must lie in 1..=10000")),
-    }
-}
-
 impl NodeSettings {
+    /// The node's settings `params` give, each checked against its row of the table.
     pub fn from_parameters(params: &Parameters) -> Result<Self, ParamError> {
-        let output_reliable = match params.string("output_reliability")?.as_deref() {
-            None | Some("reliable") => true,
-            Some("best_effort") => false,
-            Some(_) => return Err(invalid("output_reliability", "must be reliable or best_effort")),
-        };
-        let diagnostics_period_s = params.f64("diagnostics_period_s")?.unwrap_or(1.0);
-        if !(diagnostics_period_s > 0.0 && diagnostics_period_s <= 3600.0) {
-            return Err(invalid("diagnostics_period_s", "must lie in (0, 3600]"));
-        }
-        let trigger_type = match params.string("trigger_type")? {
-            None => msgs::TRIGGER_TYPES[0],
-            Some(t) => msgs::trigger_type(&t).ok_or_else(|| {
-                invalid("trigger_type", &format!("'{t}' is not one of {}", msgs::TRIGGER_TYPES.join(", ")))
-            })?,
+        check_against(node_table(), params)?;
+        let d = Self::default();
+        let depth = |name: &str, default: usize| -> Result<usize, ParamError> {
+            Ok(params.i64(name)?.map_or(default, |v| v as usize))
         };
         let odom_frame = params.string("odom_frame")?.filter(|f| !f.is_empty());
         if let Some(frame) = &odom_frame {
@@ -234,16 +259,38 @@ impl NodeSettings {
             }
         }
         Ok(Self {
-            input_qos_depth: depth(params, "input_qos_depth", 5)?,
-            output_qos_depth: depth(params, "output_qos_depth", 10)?,
-            output_reliable,
-            queue_depth: depth(params, "queue_depth", 8)?,
-            diagnostics_period_s,
-            trigger_type,
+            inputs: inputs(params)?,
+            input_qos_depth: depth("input_qos_depth", d.input_qos_depth)?,
+            output_qos_depth: depth("output_qos_depth", d.output_qos_depth)?,
+            output_reliable: params.string("output_reliability")?.map_or(d.output_reliable, |r| r == "reliable"),
+            queue_depth: depth("queue_depth", d.queue_depth)?,
+            diagnostics_period_s: params.f64("diagnostics_period_s")?.unwrap_or(d.diagnostics_period_s),
+            trigger_type: match params.string("trigger_type")? {
+                None => d.trigger_type,
+                Some(t) => msgs::trigger_type(&t).expect("checked against the table"),
+            },
             trigger_topic: params.string("trigger_topic")?.filter(|t| !t.is_empty()),
             odom_frame,
         })
     }
+}
+
+/// The `inputs` list: at most [`MAX_INPUTS`] topic names, none empty, none twice.
+fn inputs(params: &Parameters) -> Result<Vec<String>, ParamError> {
+    let Some(list) = params.get("inputs").and_then(Value::as_sequence) else { return Ok(Vec::new()) };
+    let names: Vec<String> = list.iter().filter_map(|v| v.as_str().map(str::to_string)).collect();
+    if names.len() > MAX_INPUTS {
+        return Err(invalid("inputs", &format!("{} topics: at most {MAX_INPUTS}", names.len())));
+    }
+    for (i, name) in names.iter().enumerate() {
+        if name.trim().is_empty() {
+            return Err(invalid("inputs", "an empty topic name"));
+        }
+        if names[..i].contains(name) {
+            return Err(invalid("inputs", &format!("'{name}' is listed twice")));
+        }
+    }
+    Ok(names)
 }
 
 /// Everything the parameters say, checked.
@@ -293,7 +340,7 @@ pub fn resolve(params: &Parameters) -> Result<Resolved, ParamError> {
 
 /// Is `name` one of the node's parameters (engine, model settings, node's own, `use_sim_time`)?
 pub fn is_node_parameter(name: &str) -> bool {
-    is_engine_parameter(name) || NODE_PARAMETERS.contains(&name) || name == "use_sim_time"
+    is_engine_parameter(name) || find(node_table(), name).is_some() || name == "use_sim_time"
 }
 
 #[cfg(test)]
@@ -304,8 +351,8 @@ mod tests {
     #[test]
     fn specs_cover_the_engine_and_model_settings() {
         let specs = specs();
-        for name in crate::pipeline::params::ENGINE_PARAMETERS {
-            assert!(specs.iter().any(|s| s.name == name), "{name} declared");
+        for row in engine_table().iter().chain(node_table()) {
+            assert!(specs.iter().any(|s| s.name == row.name), "{} declared", row.name);
         }
         assert!(specs.iter().any(|s| s.name == "model_settings.rigid.icp.voxel"));
         assert!(specs.iter().all(|s| is_node_parameter(&s.name)));
@@ -337,6 +384,94 @@ mod tests {
             p.set_from_text(bad).unwrap();
             assert!(resolve(&p).is_err(), "{bad}");
         }
+    }
+
+    /// A row of the README's parameter table, as the table says it.
+    fn readme_row(row: &ParamDef) -> String {
+        let default = match &row.default {
+            Value::String(s) if s.is_empty() => "\"\"".to_string(),
+            Value::String(s) => s.clone(),
+            Value::Number(n) if n.is_f64() => format!("{:?}", n.as_f64().unwrap()),
+            Value::Sequence(items) if items.is_empty() => "[]".to_string(),
+            other => serde_norway::to_string(other).unwrap().trim().to_string(),
+        };
+        let allowed = row.allowed_text();
+        let allowed = if allowed.is_empty() { "—".to_string() } else { allowed };
+        let live = if row.live { "yes" } else { "no" };
+        format!("| `{}` | {} | {default} | {allowed} | {live} | {} |", row.name, row.kind().name(), row.description)
+    }
+
+    fn repo_file(name: &str) -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(name)
+    }
+
+    #[test]
+    fn the_readme_parameter_table_is_the_table() {
+        let readme = std::fs::read_to_string(repo_file("README.md")).unwrap();
+        let rows: Vec<&str> = readme
+            .lines()
+            .skip_while(|l| !l.starts_with("| name | type | default | allowed | live | meaning |"))
+            .skip(2)
+            .take_while(|l| l.starts_with('|'))
+            .collect();
+        let expected: Vec<String> = engine_table().iter().chain(node_table()).map(readme_row).collect();
+        assert!(rows.len() == expected.len() + 2, "README: {} rows, the table {} (+2)", rows.len(), expected.len());
+        for (row, want) in rows.iter().zip(&expected) {
+            assert_eq!(row, want, "README row; the table says:\n{}", expected.join("\n"));
+        }
+        // Two rows the table does not own: ros2-client's use_sim_time, and the flattened model settings.
+        assert!(rows[expected.len()].starts_with("| `use_sim_time` | bool | false |"));
+        assert!(rows[expected.len() + 1].starts_with("| `model_settings.<kind>.<…>` |"));
+    }
+
+    #[test]
+    fn the_config_files_set_every_table_parameter_within_its_range() {
+        for name in ["default", "realtime", "quality"] {
+            let params =
+                crate::params_file::read_params_file(&repo_file(&format!("config/{name}.yaml")), "/lidar_upsampler")
+                    .unwrap();
+            let resolved = resolve(&params).unwrap_or_else(|e| panic!("{name}.yaml: {e}"));
+            assert!(resolved.unknown.is_empty(), "{name}.yaml: unknown {:?}", resolved.unknown);
+            for row in engine_table().iter().chain(node_table()) {
+                let value = params.get(row.name).unwrap_or_else(|| panic!("{name}.yaml lacks {}", row.name));
+                row.check(value).unwrap_or_else(|e| panic!("{name}.yaml: {}: {e}", row.name));
+            }
+        }
+    }
+
+    #[test]
+    fn inputs_are_a_list_of_distinct_topics() {
+        let mut p = Parameters::new();
+        p.set_from_text("inputs:=[/lidar/front/points, /lidar/rear/points]").unwrap();
+        let r = resolve(&p).unwrap();
+        assert_eq!(r.node.inputs, ["/lidar/front/points", "/lidar/rear/points"]);
+        let declared = r.declared.iter().find(|(s, _)| s.name == "inputs").unwrap();
+        assert_eq!(declared.1, ParameterValue::StringArray(r.node.inputs.clone()));
+        let mut p = Parameters::new();
+        p.set_from_text("inputs:=[]").unwrap();
+        let r = resolve(&p).unwrap();
+        assert!(r.node.inputs.is_empty());
+        assert_eq!(r.declared.iter().find(|(s, _)| s.name == "inputs").unwrap().1, ParameterValue::StringArray(vec![]));
+        for (bad, reason) in [
+            ("inputs:=[/a, /a]", "parameter 'inputs': '/a' is listed twice"),
+            ("inputs:=['']", "parameter 'inputs': an empty topic name"),
+            ("inputs:=/a", "parameter 'inputs': expected a string[], got '/a'"),
+        ] {
+            let mut p = Parameters::new();
+            p.set_from_text(bad).unwrap();
+            assert_eq!(resolve(&p).unwrap_err().to_string(), reason, "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_value_outside_its_row_is_refused_with_the_range() {
+        let mut p = Parameters::new();
+        p.set_from_text("queue_depth:=0").unwrap();
+        let err = resolve(&p).unwrap_err().to_string();
+        assert_eq!(err, "parameter 'queue_depth': 0 is outside 1..=10000");
+        let mut p = Parameters::new();
+        p.set_from_text("diagnostics_period_s:=0").unwrap();
+        assert_eq!(resolve(&p).unwrap_err().to_string(), "parameter 'diagnostics_period_s': 0 is outside (0, 3600] s");
     }
 
     #[test]

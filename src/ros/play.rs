@@ -11,11 +11,11 @@ use anyhow::{anyhow, bail, Context as _};
 use ros2_client::dds::rustdds::bytes::Bytes;
 use ros2_client::dds::rustdds::no_key::{DataWriter, SerializerAdapter};
 use ros2_client::dds::rustdds::{QosPolicies, RepresentationIdentifier, Timestamp};
-use ros2_client::qos::{History, QosProfile};
 use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions};
 
 use super::env::DdsEnv;
 use super::msgs::{self, Clock};
+use super::qos;
 use crate::bag::BagReader;
 use crate::cloud::Time;
 
@@ -101,7 +101,7 @@ pub fn run(options: &PlayOptions) -> anyhow::Result<()> {
     runtime.block_on(async {
         tokio::select! {
             r = play(&bag, &topics, options, &env) => r,
-            s = super::node::wait_for_signal() => s,
+            s = super::shutdown::wait_for_signal() => s,
         }
     })
 }
@@ -117,7 +117,7 @@ async fn play(bag: &BagReader, topics: &[String], options: &PlayOptions, env: &D
     let spinner = node.spinner().map_err(|e| anyhow!("spinner: {e:?}"))?;
     tokio::spawn(spinner.spin());
 
-    let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
+    let qos = qos::player_qos();
     let dds_qos: QosPolicies = (&qos).into();
     let dds_publisher = context.domain_participant().create_publisher(&dds_qos).map_err(|e| anyhow!("{e:?}"))?;
     let mut writers: Vec<(String, DataWriter<RawCdr, RawCdrAdapter>)> = Vec::new();
@@ -133,7 +133,7 @@ async fn play(bag: &BagReader, topics: &[String], options: &PlayOptions, env: &D
     }
     let clock_pub = match options.clock_hz {
         Some(_) => {
-            let cq = super::node::clock_qos();
+            let cq = qos::clock_qos();
             let topic = node
                 .create_topic(
                     &Name::parse("/clock").expect("valid"),

@@ -1,8 +1,9 @@
-//! The fitting worker: a thread that owns the [`Upsampler`], fed through a bounded event queue by the DDS
-//! receive tasks (which never fit). Each round it drains every queued event — sweeps go to `accept`, which
-//! replaces a not-yet-fitted window by the newer one (counted as skipped) — then fits the newest complete
-//! window with `run_pending` and hands the outputs to the sink. So when fits cannot keep up, the newest window
-//! wins and memory stays bounded (the queue drops its oldest sweep beyond `queue_depth`).
+//! The fitting worker: one thread that owns an [`Upsampler`] per input ("lane"), each fed through its own
+//! bounded event queue by the DDS receive tasks (which never fit). Each round it drains every lane's queued
+//! events — sweeps go to `accept`, which replaces a not-yet-fitted window by the newer one (counted as skipped) —
+//! then runs one fit: the newest complete window of the next lane, in round-robin order, that has one, and hands
+//! its outputs to that lane's sink. So when fits cannot keep up, every input gets its turn, within an input the
+//! newest window wins, and memory stays bounded (a queue drops its oldest sweep beyond `queue_depth`).
 //!
 //! Shutdown is checked after every fit: a fit finished after the request publishes nothing.
 
@@ -77,21 +78,49 @@ pub struct WorkerStatus {
     pub stopped: bool,
 }
 
-/// The state shared by the receive side, the worker and diagnostics.
+/// Wakes the worker when any of its lanes has a new event (or on shutdown); a ring before the worker waits is
+/// kept, so none is lost.
+#[derive(Default)]
+pub struct Doorbell {
+    rung: Mutex<bool>,
+    wake: Condvar,
+}
+
+impl Doorbell {
+    fn ring(&self) {
+        *self.rung.lock().expect("doorbell lock") = true;
+        self.wake.notify_all();
+    }
+
+    fn wait(&self) {
+        let mut rung = self.rung.lock().expect("doorbell lock");
+        while !*rung {
+            rung = self.wake.wait(rung).expect("doorbell lock");
+        }
+        *rung = false;
+    }
+}
+
+/// One lane's state shared by its receive side, the worker and diagnostics.
 pub struct Shared {
     queue: Mutex<Queue>,
-    wake: Condvar,
+    bell: Arc<Doorbell>,
     capacity: usize,
     trigger_capacity: usize,
     status: Mutex<WorkerStatus>,
 }
 
 impl Shared {
-    /// A queue of at most `queue_depth` sweeps and `trigger_depth` trigger stamps.
+    /// A queue of at most `queue_depth` sweeps and `trigger_depth` trigger stamps, with its own doorbell.
     pub fn new(queue_depth: usize, trigger_depth: usize) -> Arc<Self> {
+        Self::with_doorbell(queue_depth, trigger_depth, Arc::default())
+    }
+
+    /// A queue that rings `bell`, shared by every lane of one worker.
+    pub fn with_doorbell(queue_depth: usize, trigger_depth: usize, bell: Arc<Doorbell>) -> Arc<Self> {
         Arc::new(Self {
             queue: Mutex::new(Queue::default()),
-            wake: Condvar::new(),
+            bell,
             capacity: queue_depth.max(1),
             trigger_capacity: trigger_depth.max(1),
             status: Mutex::new(WorkerStatus::default()),
@@ -131,7 +160,7 @@ impl Shared {
         }
         q.events.push_back(event);
         drop(q);
-        self.wake.notify_one();
+        self.bell.ring();
     }
 
     /// Sweeps waiting for the worker.
@@ -146,19 +175,16 @@ impl Shared {
     /// Asks the worker to stop after its current step.
     pub fn shutdown(&self) {
         self.queue.lock().expect("queue lock").shutdown = true;
-        self.wake.notify_all();
+        self.bell.ring();
     }
 
     pub fn is_shutdown(&self) -> bool {
         self.queue.lock().expect("queue lock").shutdown
     }
 
-    /// Waits for events; `None` once shut down.
-    fn wait_drain(&self) -> Option<Vec<Event>> {
+    /// The queued events (perhaps none), without waiting; `None` once shut down.
+    fn drain(&self) -> Option<Vec<Event>> {
         let mut q = self.queue.lock().expect("queue lock");
-        while q.events.is_empty() && !q.shutdown {
-            q = self.wake.wait(q).expect("queue lock");
-        }
         if q.shutdown {
             return None;
         }
@@ -179,29 +205,67 @@ pub type Sink = Box<dyn FnMut(&Output) -> Result<(), String> + Send>;
 /// Logs a fit error (the caller rate-limits).
 pub type ErrorLog = Box<dyn FnMut(&str) + Send>;
 
-/// Sweep poses from `/tf`: each sweep's stamp and frame wait here until the buffer can place the frame in the
-/// fixed frame at that stamp (a transform often arrives just after the cloud it belongs to); a sweep still
+/// Sweep poses from `/tf`: each sweep's stamp and frame wait in its lane until the buffer can place the frame in
+/// the fixed frame at that stamp (a transform often arrives just after the cloud it belongs to); a sweep still
 /// waiting when [`AWAITING_POSES`] newer ones have arrived goes without (its window is registered instead).
+/// One buffer serves every lane.
 struct TfPoses {
     fixed_frame: String,
     buffer: TfBuffer,
+}
+
+/// Sweeps waiting for their pose at most, per lane.
+pub const AWAITING_POSES: usize = 8;
+
+/// One input's engine and where its outputs go.
+pub struct Lane {
+    pub shared: Arc<Shared>,
+    pub engine: Upsampler,
+    pub sink: Sink,
+}
+
+/// A lane as the worker runs it.
+struct Served {
+    shared: Arc<Shared>,
+    engine: Upsampler,
+    sink: Sink,
+    /// When the newest sweep was received (the latency of the next job counts from it).
+    newest_received: Option<Instant>,
+    /// Sweeps waiting for their pose from `/tf`.
     awaiting: VecDeque<(Time, String)>,
 }
 
-/// Sweeps waiting for their pose at most.
-pub const AWAITING_POSES: usize = 8;
-
-impl TfPoses {
-    fn sweep(&mut self, cloud: &Cloud) {
-        self.awaiting.push_back((cloud.stamp, cloud.frame_id.clone()));
-        while self.awaiting.len() > AWAITING_POSES {
-            self.awaiting.pop_front();
+impl Served {
+    fn handle(&mut self, event: Event, tf: &mut Option<TfPoses>) {
+        match event {
+            Event::Sweep { cloud, received } => {
+                self.newest_received = Some(received);
+                if tf.is_some() {
+                    self.awaiting.push_back((cloud.stamp, cloud.frame_id.clone()));
+                    while self.awaiting.len() > AWAITING_POSES {
+                        self.awaiting.pop_front();
+                    }
+                }
+                let out = self.engine.accept(cloud);
+                self.publish(out, None);
+            }
+            Event::Trigger(stamp) => self.engine.accept_trigger(stamp),
+            Event::Schedule(schedule) => self.engine.set_schedule(schedule),
+            Event::PublishOriginals(on) => self.engine.set_publish_originals(on),
+            Event::Transforms { transforms, fixed } => {
+                if let Some(tf) = tf.as_mut() {
+                    for t in transforms {
+                        tf.buffer.insert(&t.parent, &t.child, t.stamp, t.pose, fixed);
+                    }
+                }
+            }
         }
     }
 
-    /// Hands the engine every waiting sweep's pose the buffer now knows; returns how many.
-    fn resolve(&mut self, engine: &mut Upsampler) -> u64 {
-        let (buffer, fixed) = (&self.buffer, self.fixed_frame.as_str());
+    /// Hands the engine every waiting sweep's pose the buffer now knows.
+    fn resolve_poses(&mut self, tf: &Option<TfPoses>) {
+        let Some(tf) = tf else { return };
+        let (buffer, fixed, engine) = (&tf.buffer, tf.fixed_frame.as_str(), &mut self.engine);
         let mut found = 0;
         self.awaiting.retain(|(stamp, frame)| match buffer.lookup(fixed, frame, *stamp) {
             Some(pose) => {
@@ -211,136 +275,157 @@ impl TfPoses {
             }
             None => true,
         });
-        found
+        let refused = buffer.refused();
+        self.shared.update(|s| {
+            s.tf_poses += found;
+            s.tf_refused = refused;
+        });
+    }
+
+    /// Runs the pending job and publishes what it made; `false` if shutdown was asked for during it.
+    fn fit(&mut self, on_error: &mut ErrorLog) -> bool {
+        let received = self.newest_received;
+        self.shared.update(|s| s.fitting = true);
+        let job_start = Instant::now();
+        let result = self.engine.run_pending();
+        let job = job_start.elapsed();
+        self.shared.update(|s| {
+            s.fitting = false;
+            s.last_job = Some(job);
+        });
+        if self.shared.is_shutdown() {
+            return false; // abandon: nothing half-made goes out
+        }
+        match result {
+            Ok(out) => {
+                self.shared.update(|s| s.last_job_failed = false);
+                self.publish(out, received)
+            }
+            Err(e) => {
+                let msg = format!("fit failed: {e}");
+                on_error(&msg);
+                self.shared.update(|s| {
+                    s.last_error = Some(msg);
+                    s.last_job_failed = true;
+                });
+            }
+        }
+        true
+    }
+
+    fn publish(&mut self, outputs: Vec<Output>, received: Option<Instant>) {
+        if outputs.is_empty() {
+            return;
+        }
+        let started = Instant::now();
+        let (mut ok, mut failed) = (0u64, 0u64);
+        let mut last_error = None;
+        for out in &outputs {
+            match (self.sink)(out) {
+                Ok(()) => ok += 1,
+                Err(e) => {
+                    failed += 1;
+                    last_error = Some(e);
+                }
+            }
+        }
+        let latency = received.map(|r| r.elapsed());
+        let took = started.elapsed();
+        self.shared.update(|s| {
+            if received.is_some() {
+                s.last_publish = Some(took);
+            }
+            s.published += ok;
+            s.publish_errors += failed;
+            s.last_output_stamp = outputs.last().map(|o| o.cloud.stamp);
+            if latency.is_some() {
+                s.last_latency = latency;
+                s.max_latency = s.max_latency.max(latency);
+            }
+            if last_error.is_some() {
+                s.last_error = last_error;
+            }
+        });
+    }
+
+    fn report_engine(&self) {
+        let (stats, window_len) = (self.engine.stats().clone(), self.engine.window_len());
+        self.shared.update(|s| {
+            s.engine = stats;
+            s.window_len = window_len;
+        });
     }
 }
 
-/// Starts the worker thread. With `fixed_frame` (the `odom_frame` parameter) each sweep's sensor pose in that
-/// frame comes from the `/tf` and `/tf_static` transforms it is sent ([`Event::Transforms`]).
+/// Starts the worker thread for one input. With `fixed_frame` (the `odom_frame` parameter) each sweep's sensor
+/// pose in that frame comes from the `/tf` and `/tf_static` transforms it is sent ([`Event::Transforms`]).
 pub fn spawn(
     shared: Arc<Shared>,
-    mut engine: Upsampler,
-    mut sink: Sink,
-    mut on_error: ErrorLog,
+    engine: Upsampler,
+    sink: Sink,
+    on_error: ErrorLog,
     fixed_frame: Option<String>,
 ) -> JoinHandle<()> {
+    spawn_lanes(vec![Lane { shared, engine, sink }], on_error, fixed_frame)
+}
+
+/// Starts the worker thread serving every lane in turn; the lanes must share one [`Doorbell`]
+/// ([`Shared::with_doorbell`]). Transforms may come on any lane: one buffer places every lane's sweeps.
+pub fn spawn_lanes(lanes: Vec<Lane>, mut on_error: ErrorLog, fixed_frame: Option<String>) -> JoinHandle<()> {
     std::thread::Builder::new()
         .name("upsampler-worker".into())
         .spawn(move || {
-            // Marks the worker stopped however the thread ends, a panic included (diagnostics then report ERROR).
-            struct Stopped(Arc<Shared>);
+            // Marks every lane stopped however the thread ends, a panic included (diagnostics then say ERROR).
+            struct Stopped(Vec<Arc<Shared>>);
             impl Drop for Stopped {
                 fn drop(&mut self) {
-                    if let Ok(mut status) = self.0.status.lock() {
-                        status.stopped = true;
+                    for shared in &self.0 {
+                        if let Ok(mut status) = shared.status.lock() {
+                            status.stopped = true;
+                        }
                     }
                 }
             }
-            let _stopped = Stopped(shared.clone());
-            let mut newest_received: Option<Instant> = None;
-            let mut tf = fixed_frame.map(|fixed_frame| TfPoses {
-                fixed_frame,
-                buffer: TfBuffer::new(),
-                awaiting: VecDeque::new(),
-            });
-            let mut publish = |outputs: Vec<Output>, shared: &Shared, received: Option<Instant>| {
-                if outputs.is_empty() {
-                    return;
-                }
-                let started = Instant::now();
-                let (mut ok, mut failed) = (0u64, 0u64);
-                let mut last_error = None;
-                for out in &outputs {
-                    match sink(out) {
-                        Ok(()) => ok += 1,
-                        Err(e) => {
-                            failed += 1;
-                            last_error = Some(e);
-                        }
+            let _stopped = Stopped(lanes.iter().map(|l| l.shared.clone()).collect());
+            let Some(bell) = lanes.first().map(|l| l.shared.bell.clone()) else { return };
+            let mut tf = fixed_frame.map(|fixed_frame| TfPoses { fixed_frame, buffer: TfBuffer::new() });
+            let mut lanes: Vec<Served> = lanes
+                .into_iter()
+                .map(|l| Served {
+                    shared: l.shared,
+                    engine: l.engine,
+                    sink: l.sink,
+                    newest_received: None,
+                    awaiting: VecDeque::new(),
+                })
+                .collect();
+            let mut next = 0;
+            'serve: loop {
+                for lane in lanes.iter_mut() {
+                    let Some(events) = lane.shared.drain() else { break 'serve };
+                    for event in events {
+                        lane.handle(event, &mut tf);
                     }
                 }
-                let latency = received.map(|r| r.elapsed());
-                let took = started.elapsed();
-                shared.update(|s| {
-                    if received.is_some() {
-                        s.last_publish = Some(took);
-                    }
-                    s.published += ok;
-                    s.publish_errors += failed;
-                    s.last_output_stamp = outputs.last().map(|o| o.cloud.stamp);
-                    if latency.is_some() {
-                        s.last_latency = latency;
-                        s.max_latency = s.max_latency.max(latency);
-                    }
-                    if last_error.is_some() {
-                        s.last_error = last_error;
-                    }
-                });
-            };
-            while let Some(events) = shared.wait_drain() {
-                for event in events {
-                    match event {
-                        Event::Sweep { cloud, received } => {
-                            newest_received = Some(received);
-                            if let Some(tf) = tf.as_mut() {
-                                tf.sweep(&cloud);
-                            }
-                            let out = engine.accept(cloud);
-                            publish(out, &shared, None);
-                        }
-                        Event::Trigger(stamp) => engine.accept_trigger(stamp),
-                        Event::Schedule(schedule) => engine.set_schedule(schedule),
-                        Event::PublishOriginals(on) => engine.set_publish_originals(on),
-                        Event::Transforms { transforms, fixed } => {
-                            if let Some(tf) = tf.as_mut() {
-                                for t in transforms {
-                                    tf.buffer.insert(&t.parent, &t.child, t.stamp, t.pose, fixed);
-                                }
-                            }
-                        }
+                for lane in lanes.iter_mut() {
+                    lane.resolve_poses(&tf);
+                }
+                // One fit: the next lane in turn that has a window waiting.
+                let n = lanes.len();
+                let due = (0..n).map(|k| (next + k) % n).find(|&i| lanes[i].engine.has_pending());
+                if let Some(i) = due {
+                    next = (i + 1) % n;
+                    if !lanes[i].fit(&mut on_error) {
+                        break;
                     }
                 }
-                if let Some(tf) = tf.as_mut() {
-                    let found = tf.resolve(&mut engine);
-                    let refused = tf.buffer.refused();
-                    shared.update(|s| {
-                        s.tf_poses += found;
-                        s.tf_refused = refused;
-                    });
+                // Reported before any wait, so diagnostics see every accepted sweep at once.
+                for lane in &lanes {
+                    lane.report_engine();
                 }
-                if engine.has_pending() {
-                    let received = newest_received;
-                    shared.update(|s| s.fitting = true);
-                    let job_start = Instant::now();
-                    let result = engine.run_pending();
-                    let job = job_start.elapsed();
-                    shared.update(|s| {
-                        s.fitting = false;
-                        s.last_job = Some(job);
-                    });
-                    if shared.is_shutdown() {
-                        break; // abandon: nothing half-made goes out
-                    }
-                    match result {
-                        Ok(out) => {
-                            shared.update(|s| s.last_job_failed = false);
-                            publish(out, &shared, received)
-                        }
-                        Err(e) => {
-                            let msg = format!("fit failed: {e}");
-                            on_error(&msg);
-                            shared.update(|s| {
-                                s.last_error = Some(msg);
-                                s.last_job_failed = true;
-                            });
-                        }
-                    }
+                if due.is_none() {
+                    bell.wait();
                 }
-                let (stats, window_len) = (engine.stats().clone(), engine.window_len());
-                shared.update(|s| {
-                    s.engine = stats;
-                    s.window_len = window_len;
-                });
             }
         })
         .expect("spawn the worker thread")
@@ -414,11 +499,11 @@ mod tests {
         }
         assert_eq!(shared.queue_depth(), 3);
         assert_eq!(shared.status().queue_dropped, 2);
-        let events = shared.wait_drain().unwrap();
+        let events = shared.drain().unwrap();
         assert!(matches!(events[0], Event::PublishOriginals(false)));
         assert!(matches!(&events[1], Event::Sweep { cloud, .. } if cloud.stamp == Time::from_nanos(200_000_000)));
         shared.shutdown();
-        assert!(shared.wait_drain().is_none());
+        assert!(shared.drain().is_none());
     }
 
     #[test]
@@ -444,5 +529,57 @@ mod tests {
             .collect();
         // Factor 2 in (100, 200) and (200, 300); factor 4 in (300, 400).
         assert_eq!(synthetic, vec![150, 250, 325, 350, 375]);
+    }
+
+    /// Copy-nearest, 20 ms per fit: slower than the sweeps come.
+    struct SlowFit(Box<dyn crate::model::SceneModel>);
+
+    impl crate::model::SceneModel for SlowFit {
+        fn name(&self) -> &'static str {
+            "slow"
+        }
+        fn fit(&mut self, window: &[Cloud]) -> Result<crate::model::FitReport, crate::model::ModelError> {
+            std::thread::sleep(Duration::from_millis(20));
+            self.0.fit(window)
+        }
+        fn predict(&mut self, stamp: Time) -> Result<Cloud, crate::model::ModelError> {
+            self.0.predict(stamp)
+        }
+        fn reset(&mut self) {
+            self.0.reset()
+        }
+    }
+
+    #[test]
+    fn lanes_take_turns_when_fits_cannot_keep_up() {
+        let bell = Arc::new(Doorbell::default());
+        let lanes: Vec<(Arc<Shared>, Collected, Lane)> = (0..2)
+            .map(|_| {
+                let shared = Shared::with_doorbell(100, 300, bell.clone());
+                let (got, sink) = collecting();
+                let model = Box::new(SlowFit(crate::model::ModelSettings::default().build(ModelKind::Nearest)));
+                let engine = Upsampler::with_model(engine().config().clone(), model);
+                (shared.clone(), got, Lane { shared, engine, sink })
+            })
+            .collect();
+        let shared: Vec<Arc<Shared>> = lanes.iter().map(|l| l.0.clone()).collect();
+        let handle = spawn_lanes(lanes.into_iter().map(|l| l.2).collect(), Box::new(|_| {}), None);
+        // Both inputs send a sweep every 5 ms, four times faster than one fit (on a loaded machine perhaps not: then
+        // every window is fitted, and the counts agree all the same).
+        for i in 0..60 {
+            for s in &shared {
+                s.push(sweep(i));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        for s in &shared {
+            wait_for(s, |st| st.engine.sweeps_in == 60 && !st.fitting);
+        }
+        shared[0].shutdown();
+        handle.join().unwrap();
+        let fitted: Vec<u64> = shared.iter().map(|s| s.status().engine.windows_fitted).collect();
+        assert!(fitted.iter().all(|&f| f >= 3), "both inputs fitted: {fitted:?}");
+        // Round robin: whenever both had a window waiting they alternated.
+        assert!(fitted[0].abs_diff(fitted[1]) <= 2, "fits shared fairly: {fitted:?}");
     }
 }

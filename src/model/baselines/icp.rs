@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use super::se3::se3_exp;
 use crate::cloud::sampling::voxel_indices;
-use crate::metrics::NearestNeighbors;
+use crate::cloud::NearestNeighbors;
 
 /// ICP settings; the defaults suit 32–128 beam automotive LiDAR sweeps 0.1–0.4 s apart.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]

@@ -1,6 +1,6 @@
 //! The 4D neural field: Fourier-encoded (x, y, z, t_src) → per-point latent h_i of width W.
 //!
-//! It mirrors NeuralPCI's encoder layer for layer (DESIGN.md §5): `[v, sin v, cos v]` (12) → Linear 12→W,
+//! It mirrors NeuralPCI's encoder layer for layer: `[v, sin v, cos v]` (12) → Linear 12→W,
 //! LeakyReLU(0.01) → `layers` × (Linear W→W, LeakyReLU), PyTorch initialisation. `layers` = 5 is NeuralPCI's
 //! depth; it is configurable because the encoder is most of an iteration's cost. The latent depends only on the frame, so it runs once per frame and its gradient, summed over
 //! the frame's passes, is back-propagated once.

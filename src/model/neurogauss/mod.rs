@@ -1,7 +1,8 @@
 //! NeuroGauss4D-PCI (Jiang et al., NeurIPS 2024): a 4D neural field fused with a Gaussian deformation field,
 //! fitted per window like NeuralPCI (shared loop: [`fit_network`](super::fit::fit_network)).
 //!
-//! The paper's model code was never released; DESIGN.md §5 lists what it does say. The network, per frame of
+//! The paper's model code was never released: what the paper states is followed, and where it is silent the
+//! choice is this project's (noted where it is made). The network, per frame of
 //! points p_i taken at t_src and each target time t_dst:
 //!
 //! 1. [`clustering`] — M Gaussians (μ, rotation q, log-scales, feature Φ ∈ R^F) clustered once per window from the

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::NearestNeighbors;
+use crate::cloud::NearestNeighbors;
 
 /// Settings of the post-step.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

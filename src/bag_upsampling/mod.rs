@@ -1,4 +1,4 @@
-//! The offline door into the engine: `bag` reads a rosbag2, runs the engine over one PointCloud2 topic with
+//! The `bag` subcommand, the offline door into the engine: it reads a rosbag2, runs the engine over one PointCloud2 topic with
 //! every interval filled, and writes a rosbag2 with every original message and the synthetic sweeps added.
 
 mod bag_upsample;
@@ -10,7 +10,7 @@ mod report;
 mod trigger;
 
 pub use bag_upsample::{upsample_bag, POINT_CLOUD2};
-pub use options::{resolve_config, resolve_engine, BagUpsampleOptions, ResolvedConfig, ScheduleChoice, NODE_NAME};
+pub use options::{resolve_config, resolve_engine, BagUpsampleOptions, ResolvedConfig, ScheduleChoice};
 pub use output_path::{prepare_output, remove_bag};
 pub use reorder::{Pending, ReorderBuffer};
 pub use report::{median_ms, BagUpsampleReport, Progress};

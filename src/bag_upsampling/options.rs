@@ -7,10 +7,10 @@ use std::path::PathBuf;
 
 use crate::bag::Storage;
 use crate::model::ModelKind;
-use crate::pipeline::{Parameters, Schedule, UpsamplerConfig};
-
-/// The node name whose entries `bag` reads from a params file (the node's default name).
-pub const NODE_NAME: &str = "/lidar_upsampler";
+use crate::params_file::DEFAULT_NODE_FQN;
+use crate::pipeline::param_table::find;
+use crate::pipeline::params::engine_table;
+use crate::pipeline::{Schedule, UpsamplerConfig};
 
 /// When synthetic sweeps are due, as the command line says it.
 #[derive(Debug, Clone, PartialEq)]
@@ -93,7 +93,7 @@ pub fn resolve_engine(
     let mut trigger_topic = None;
     let mut overridden = Vec::new();
     if let Some(path) = config {
-        let params = Parameters::from_params_file(path, NODE_NAME)?;
+        let params = crate::params_file::read_params_file(path, DEFAULT_NODE_FQN)?;
         engine = UpsamplerConfig::from_parameters(&engine, &params)?;
         trigger_topic = params.string("trigger_topic")?.filter(|t| !t.is_empty());
         if params.bool("publish_originals")? == Some(true) {
@@ -108,7 +108,8 @@ pub fn resolve_engine(
     }
     match schedule {
         Some(ScheduleChoice::Factor(k)) => {
-            anyhow::ensure!((1..=100).contains(k), "--factor must lie in 1..=100, got {k}");
+            let row = find(engine_table(), "upsample_factor").expect("a table row");
+            row.check(&(*k as i64).into()).map_err(|e| anyhow::anyhow!("--factor: {e}"))?;
             engine.schedule = Schedule::Factor(*k);
             trigger_topic = None;
         }

@@ -41,7 +41,7 @@ pub struct BagArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// The scene model (overrides the params file's `model`).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = crate::cli_args::model_kind())]
     pub model: Option<ModelKind>,
     /// Storage of the output (default: the input's).
     #[arg(long, value_enum)]

@@ -1,0 +1,162 @@
+//! Reading ROS 2 params files — the `config/*.yaml` that the node, `bag`, `eval`, `bench` and `demo` all take —
+//! into `pipeline::Parameters`, and model settings from either a params file or a bare `ModelSettings` map.
+//!
+//! A params file maps node names to `ros__parameters`: `/**` and `/**/name` wildcards address every node,
+//! `name`, `/name` and `/ns/name` one node; nested maps are flattened with dots (`model_settings.rigid.icp.voxel`).
+//! This is the door side: the engine (`pipeline`, `model`) receives parameters and settings, and reads no file.
+
+use std::path::Path;
+
+use serde_norway::Value;
+
+use crate::model::{ModelError, ModelSettings};
+use crate::pipeline::{ParamError, Parameters, UpsamplerConfig};
+
+/// The node whose entries the offline commands read from a params file: the live node's default name, at the
+/// root namespace (wildcard entries apply too).
+pub const DEFAULT_NODE_FQN: &str = "/lidar_upsampler";
+
+/// Reads the parameters a params file gives the node `fqn` (e.g. `/lidar_upsampler` or `/ns/name`): the
+/// wildcard entries first, then the node's own, which override them.
+pub fn read_params_file(path: &Path, fqn: &str) -> Result<Parameters, ParamError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ParamError::File(format!("cannot read params file {}: {e}", path.display())))?;
+    parse_params_yaml(&text, fqn).map_err(|e| match e {
+        ParamError::File(m) => ParamError::File(format!("{}: {m}", path.display())),
+        other => other,
+    })
+}
+
+/// The parameters the params-file text `text` gives the node `fqn`.
+pub fn parse_params_yaml(text: &str, fqn: &str) -> Result<Parameters, ParamError> {
+    let doc: Value = serde_norway::from_str(text).map_err(|e| ParamError::File(e.to_string()))?;
+    let Value::Mapping(nodes) = doc else {
+        return Err(ParamError::File("expected a map of node names to `ros__parameters`".into()));
+    };
+    let entries: Vec<(&str, &Value)> =
+        nodes.iter().filter_map(|(k, v)| k.as_str().map(|k| (k, v))).filter(|(k, _)| addresses(k, fqn)).collect();
+    let wildcard_first =
+        entries.iter().filter(|(k, _)| k.contains("**")).chain(entries.iter().filter(|(k, _)| !k.contains("**")));
+    let mut params = Parameters::new();
+    for (key, entry) in wildcard_first {
+        let p = entry
+            .get("ros__parameters")
+            .ok_or_else(|| ParamError::File(format!("entry '{key}' has no ros__parameters")))?;
+        flatten("", p, &mut params);
+    }
+    Ok(params)
+}
+
+/// Model settings from a YAML file: a params file (its `model_settings.*` parameters for the default node,
+/// validated as the node validates them) or a bare `ModelSettings` map.
+pub fn read_model_settings(path: &Path) -> Result<ModelSettings, ModelError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ModelError::Config(format!("cannot read {}: {e}", path.display())))?;
+    let in_file = |e: &dyn std::fmt::Display| ModelError::Config(format!("{}: {e}", path.display()));
+    if text.contains("ros__parameters") {
+        let params = parse_params_yaml(&text, DEFAULT_NODE_FQN).map_err(|e| in_file(&e))?;
+        let config = UpsamplerConfig::from_parameters(&Default::default(), &params).map_err(|e| in_file(&e))?;
+        return Ok(config.model.settings);
+    }
+    let settings: ModelSettings = serde_norway::from_str(&text).map_err(|e| in_file(&e))?;
+    settings.validate().map_err(|e| in_file(&e))?;
+    Ok(settings)
+}
+
+fn flatten(prefix: &str, value: &Value, out: &mut Parameters) {
+    match value {
+        Value::Mapping(map) => {
+            for (k, v) in map {
+                let key = match k {
+                    Value::String(s) => s.clone(),
+                    other => serde_norway::to_string(other).unwrap_or_default().trim().to_string(),
+                };
+                let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+                flatten(&name, v, out);
+            }
+        }
+        other => out.set(prefix, other.clone()),
+    }
+}
+
+/// Does a params-file key (`/**`, `node`, `/ns/node`, `/**/node`) address the node `fqn` (`/ns/node`)?
+fn addresses(key: &str, fqn: &str) -> bool {
+    let node = fqn.rsplit('/').next().unwrap_or(fqn);
+    key == "/**"
+        || key == "**"
+        || key == node
+        || key == fqn
+        || key == format!("/{node}")
+        || key == format!("/**/{node}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::fit::Assembly;
+    use crate::pipeline::{Interval, Schedule};
+
+    const FILE: &str = r#"
+/**:
+  ros__parameters:
+    interval: latest
+    upsample_factor: 4
+    model_settings:
+      rigid:
+        icp: { voxel: 0.3 }
+lidar_upsampler:
+  ros__parameters:
+    interval: middle
+    publish_originals: true
+other_node:
+  ros__parameters:
+    model: nearest
+"#;
+
+    #[test]
+    fn params_file_wildcards_nesting_and_precedence() {
+        let p = parse_params_yaml(FILE, "/lidar_upsampler").unwrap();
+        assert_eq!(p.string("interval").unwrap().as_deref(), Some("middle"));
+        assert_eq!(p.f64("model_settings.rigid.icp.voxel").unwrap(), Some(0.3));
+        assert!(p.get("model").is_none(), "other_node's parameters do not apply");
+        let c = UpsamplerConfig::from_parameters(&UpsamplerConfig::default(), &p).unwrap();
+        assert_eq!(c.window.interval, Interval::Middle);
+        assert_eq!(c.schedule, Schedule::Factor(4));
+        assert!(c.output.publish_originals);
+        assert_eq!(c.model.settings.rigid.icp.voxel, 0.3);
+        // Under a namespace the node-specific entry still applies by its name.
+        let q = parse_params_yaml(FILE, "/robot/lidar_upsampler").unwrap();
+        assert_eq!(q.bool("publish_originals").unwrap(), Some(true));
+        assert!(parse_params_yaml("- a list\n", "/lidar_upsampler").is_err());
+        assert!(parse_params_yaml("lidar_upsampler:\n  params: {}\n", "/lidar_upsampler").is_err());
+    }
+
+    fn config(name: &str) -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("config/{name}.yaml"))
+    }
+
+    #[test]
+    fn the_shipped_configs_give_valid_settings() {
+        for file in ["default", "realtime", "quality", "dhb"] {
+            read_model_settings(&config(file)).unwrap().validate().unwrap();
+        }
+        let s = read_model_settings(&config("dhb")).unwrap();
+        for fit in [s.neurogauss.fit, s.neuralpci.fit] {
+            assert_eq!((fit.assembly, fit.iterations, fit.losses.emd_weight), (Assembly::Trajectory, 300, 50.0));
+        }
+        assert_eq!((s.neurogauss.gaussians, s.neuralpci.width), (64, 128));
+    }
+
+    #[test]
+    fn a_bare_settings_file_is_validated_and_a_missing_one_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.yaml");
+        std::fs::write(&path, "rigid:\n  icp:\n    voxel: 0.25\n").unwrap();
+        assert_eq!(read_model_settings(&path).unwrap().rigid.icp.voxel, 0.25);
+        std::fs::write(&path, "rigid:\n  icp:\n    voxel: 0.0\n").unwrap();
+        let err = read_model_settings(&path).unwrap_err().to_string();
+        assert!(err.contains("model_settings.rigid.icp.voxel") && err.contains("s.yaml"), "{err}");
+        let err = read_model_settings(&dir.path().join("missing.yaml")).unwrap_err().to_string();
+        assert!(err.contains("cannot read") && err.contains("missing.yaml"), "{err}");
+    }
+}
