@@ -20,13 +20,13 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use mcap::read::{parse_record, ChunkReader};
+use mcap::read::parse_record;
 use mcap::records::{self, ChunkIndex, Record, Statistics};
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions, ReadOrder};
 use mcap::{Channel, Schema, Summary, MAGIC};
 use memmap2::Mmap;
 
-use super::mcap_records::{check_records, check_summary_section, record_at};
+use super::mcap_records::{check_record, check_summary_section, for_each_chunk_record, record_at};
 use super::merge::{self, MessageStream};
 use super::{BagError, BagMessage, MessageSchema, TopicInfo};
 
@@ -169,7 +169,6 @@ impl Iterator for ChunkedMessages<'_> {
 
 /// Rebuilds what a summary holds by walking every record of the file once.
 fn scan(path: &Path, buf: &[u8]) -> Result<(Summary, Vec<LooseMessage>), BagError> {
-    check_records(path, buf, MAGIC.len(), MAX_RECORD_LEN as usize)?;
     let mut catalog = Catalog::default();
     let mut loose = Vec::new();
     let mut pos = MAGIC.len();
@@ -179,6 +178,7 @@ fn scan(path: &Path, buf: &[u8]) -> Result<(Summary, Vec<LooseMessage>), BagErro
         }
         let at = Some(pos as u64);
         let (opcode, body, next) = record_at(path, buf, pos)?;
+        check_record(path, pos, opcode, body)?;
         match parse_record(opcode, body).map_err(|e| BagError::mcap(path, at, e))? {
             Record::Schema { header, data } => catalog.add_schema(header, data).map_err(|m| corrupt(path, at, m))?,
             Record::Channel(channel) => catalog.add_channel(channel).map_err(|m| corrupt(path, at, m))?,
@@ -201,9 +201,8 @@ fn scan(path: &Path, buf: &[u8]) -> Result<(Summary, Vec<LooseMessage>), BagErro
                     compressed_size: data.len() as u64,
                     uncompressed_size: header.uncompressed_size,
                 });
-                let records = ChunkReader::new(header, &data).map_err(|e| BagError::mcap(path, at, e))?;
-                for record in records {
-                    match record.map_err(|e| BagError::mcap(path, at, e))? {
+                for_each_chunk_record(path, &buf[pos..next], pos, MAX_RECORD_LEN as usize, |opcode, data| {
+                    match parse_record(opcode, data).map_err(|e| BagError::mcap(path, at, e))? {
                         Record::Schema { header, data } => {
                             catalog.add_schema(header, data).map_err(|m| corrupt(path, at, m))?
                         }
@@ -211,7 +210,8 @@ fn scan(path: &Path, buf: &[u8]) -> Result<(Summary, Vec<LooseMessage>), BagErro
                         Record::Message { header, .. } => catalog.count(header.channel_id, header.log_time),
                         _ => {}
                     }
-                }
+                    Ok(())
+                })?;
             }
             Record::Footer(_) => break,
             _ => {}

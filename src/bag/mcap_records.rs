@@ -3,9 +3,10 @@
 //! `mcap` 0.26 parses record fields with binrw, which reserves a string's declared length before reading a
 //! byte of it: one corrupt length in a 100-byte Channel record asks the allocator for up to 4 GiB (a finding
 //! of the `mcap_bag` fuzz target), and an Attachment shorter than its fixed fields makes it slice out of
-//! range. So every run of records that `mcap` parses is walked here first — the summary section before
-//! `Summary::read`, the whole file before a scan, and the records inside each chunk on the way — and every
-//! length must fit inside its record. What `mcap` then allocates is bounded by the bytes it was given.
+//! range. So every record that `mcap` parses is checked here first — the summary section is walked before
+//! `Summary::read`, a scan checks each record before it parses it, and the records inside a chunk come out of
+//! [`for_each_chunk_record`] checked — and every length must fit inside its record. What `mcap` then
+//! allocates is bounded by the bytes it was given.
 
 use std::path::Path;
 
@@ -62,26 +63,37 @@ pub(super) fn check_summary_section(path: &Path, buf: &[u8], record_length_limit
 
 /// Checks every record from `start` up to and including the first footer, and the records inside every chunk
 /// among them.
-pub(super) fn check_records(path: &Path, buf: &[u8], start: usize, record_length_limit: usize) -> Result<(), BagError> {
+fn check_records(path: &Path, buf: &[u8], start: usize, record_length_limit: usize) -> Result<(), BagError> {
     let mut pos = start;
     loop {
         if pos + MAGIC.len() >= buf.len() {
-            return Ok(()); // No footer: the caller's own walk says so.
+            return Ok(()); // No footer: `mcap` refuses the section itself.
         }
         let (opcode, body, next) = record_at(path, buf, pos)?;
-        let at = Some(pos as u64);
-        check_fields(opcode, body).map_err(|m| BagError::corrupt_mcap(path, at, m))?;
+        check_record(path, pos, opcode, body)?;
         match opcode {
             op::FOOTER => return Ok(()),
-            op::CHUNK => check_chunk_contents(path, &buf[pos..next], pos, record_length_limit)?,
+            op::CHUNK => for_each_chunk_record(path, &buf[pos..next], pos, record_length_limit, |_, _| Ok(()))?,
             _ => {}
         }
         pos = next;
     }
 }
 
-/// Decompresses one chunk record (its fields already checked) and checks the records inside it.
-fn check_chunk_contents(path: &Path, chunk: &[u8], offset: usize, record_length_limit: usize) -> Result<(), BagError> {
+/// [`check_fields`] for the record at file offset `offset`, as a bag error.
+pub(super) fn check_record(path: &Path, offset: usize, opcode: u8, body: &[u8]) -> Result<(), BagError> {
+    check_fields(opcode, body).map_err(|m| BagError::corrupt_mcap(path, Some(offset as u64), m))
+}
+
+/// Decompresses the chunk record `chunk` (prefix and body, at file offset `offset`; its own fields already
+/// checked) and hands every record inside it to `visit` as opcode and body, each checked first.
+pub(super) fn for_each_chunk_record(
+    path: &Path,
+    chunk: &[u8],
+    offset: usize,
+    record_length_limit: usize,
+    mut visit: impl FnMut(u8, &[u8]) -> Result<(), BagError>,
+) -> Result<(), BagError> {
     let at = Some(offset as u64);
     let options = LinearReaderOptions::default()
         .with_skip_start_magic(true)
@@ -98,7 +110,8 @@ fn check_chunk_contents(path: &Path, chunk: &[u8], offset: usize, record_length_
                 input = &input[n..];
             }
             LinearReadEvent::Record { opcode, data } => {
-                check_fields(opcode, data).map_err(|m| BagError::corrupt_mcap(path, at, format!("in chunk: {m}")))?
+                check_fields(opcode, data).map_err(|m| BagError::corrupt_mcap(path, at, format!("in chunk: {m}")))?;
+                visit(opcode, data)?;
             }
         }
     }

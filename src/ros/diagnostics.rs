@@ -3,12 +3,21 @@
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use super::msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use super::worker::WorkerStatus;
+use super::worker::{Shared, WorkerStatus};
 use crate::cloud::{Header, Time};
 use crate::pipeline::Schedule;
+
+/// One input as the node runs it: its name in `inputs` (`None` for the one-input node), its worker lane and
+/// its receive counters.
+#[derive(Clone)]
+pub struct InputLane {
+    pub input: Option<String>,
+    pub shared: Arc<Shared>,
+    pub receive: Arc<ReceiveStats>,
+}
 
 /// Counters of the receive side.
 #[derive(Debug)]

@@ -10,25 +10,17 @@ use ros2_client::{Node, ParameterValue, Publisher};
 use tokio::task::JoinHandle;
 
 use super::clock::NodeClock;
-use super::diagnostics::{self, schedule_text, ReceiveStats};
+use super::diagnostics::{self, schedule_text, InputLane};
 use super::live_params::LiveParams;
 use super::msgs::DiagnosticArray;
-use super::worker::Shared;
 use crate::cloud::{Header, Time};
-
-/// One input's counters: its name (`None` for the one-input node), worker lane and receive side.
-pub struct LaneSource {
-    pub input: Option<String>,
-    pub shared: Arc<Shared>,
-    pub receive: Arc<ReceiveStats>,
-}
 
 /// What the reports read.
 pub struct Sources {
     pub node: Arc<Node>,
     pub fqn: String,
     pub model: &'static str,
-    pub lanes: Vec<LaneSource>,
+    pub lanes: Vec<InputLane>,
     pub clock: Arc<NodeClock>,
     pub live: Arc<LiveParams>,
 }

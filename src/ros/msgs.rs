@@ -119,5 +119,11 @@ mod tests {
         for name in TRIGGER_TYPE_NAMES {
             assert!(trigger_type(name).is_some(), "{name}");
         }
+        // And every type is listed, in full and short.
+        for full in TRIGGER_TYPES {
+            assert!(
+                TRIGGER_TYPE_NAMES.contains(&full) && TRIGGER_TYPE_NAMES.contains(&full.rsplit('/').next().unwrap())
+            );
+        }
     }
 }

@@ -14,8 +14,8 @@ use ros2_client::Context;
 
 use super::args::{ParamSource, RosArgs};
 use super::clock::NodeClock;
-use super::diagnostics::{schedule_text, ReceiveStats};
-use super::diagnostics_publisher::{self, LaneSource, Sources};
+use super::diagnostics::{schedule_text, InputLane};
+use super::diagnostics_publisher::{self, Sources};
 use super::entities::{create_node, Entities, Topics};
 use super::env::DdsEnv;
 use super::live_params::LiveParams;
@@ -94,12 +94,16 @@ async fn serve(
     let topics = Topics::resolve(&resolver, &resolved)?;
     let bell = Arc::new(Doorbell::default());
     let (queue_depth, trigger_depth) = (resolved.node.queue_depth, resolved.engine.triggers.queue_depth);
-    let lanes: Vec<(Option<String>, Arc<Shared>, Arc<ReceiveStats>)> = topics
+    let lanes: Vec<InputLane> = topics
         .lanes
         .iter()
-        .map(|l| (l.label.clone(), Shared::with_doorbell(queue_depth, trigger_depth, bell.clone()), Arc::default()))
+        .map(|l| InputLane {
+            input: l.label.clone(),
+            shared: Shared::with_doorbell(queue_depth, trigger_depth, bell.clone()),
+            receive: Arc::default(),
+        })
         .collect();
-    let live = LiveParams::new(params, lanes.iter().map(|l| l.1.clone()).collect(), resolved.engine.schedule);
+    let live = LiveParams::new(params, lanes.iter().map(|l| l.shared.clone()).collect(), resolved.engine.schedule);
 
     let participant = env.participant()?;
     let context = Context::from_domain_participant(participant).map_err(|e| anyhow::anyhow!("DDS context: {e:?}"))?;
@@ -124,17 +128,15 @@ async fn serve(
 
     // The worker: fits off the receive path, every input in turn, and publishes what it produces.
     let mut worker_lanes = Vec::new();
-    let mut model_name = "";
     let mut subscriptions = Vec::new();
-    for ((_, shared, _), entities) in lanes.iter().zip(entities.lanes) {
-        let engine = engine(&resolved, &log)?;
-        model_name = engine.model_name();
+    for (lane, entities) in lanes.iter().zip(entities.lanes) {
         let output = entities.output;
         let sink: worker::Sink =
             Box::new(move |out| output.publish(cloud::encode(&out.cloud)).map_err(|e| format!("publish: {e:?}")));
-        worker_lanes.push(Lane { shared: shared.clone(), engine, sink });
+        worker_lanes.push(Lane { shared: lane.shared.clone(), engine: engine(&resolved, &log)?, sink });
         subscriptions.push(entities.clouds);
     }
+    let model_name = worker_lanes[0].engine.model_name();
     let fit_log = log.clone();
     let mut fit_limit = RateLimited::new(Duration::from_secs(5));
     let on_error: worker::ErrorLog = Box::new(move |msg| {
@@ -162,33 +164,20 @@ async fn serve(
         env.range,
     ));
 
-    for ((_, shared, receive), sub) in lanes.iter().zip(subscriptions) {
-        tasks.push(receivers::spawn_clouds(sub, shared.clone(), receive.clone(), log.clone()));
+    for (lane, sub) in lanes.iter().zip(subscriptions) {
+        tasks.push(receivers::spawn_clouds(sub, lane.shared.clone(), lane.receive.clone(), log.clone()));
     }
     if let Some(sub) = entities.triggers {
-        tasks.push(receivers::spawn_triggers(sub, lanes.iter().map(|l| (l.1.clone(), l.2.clone())).collect()));
+        tasks.push(receivers::spawn_triggers(sub, lanes.clone()));
     }
     // One transform buffer serves every lane; the first lane carries the transforms and counts the bad ones.
-    let (first_shared, first_receive) = (&lanes[0].1, &lanes[0].2);
+    let first = &lanes[0];
     for (sub, fixed) in entities.transforms {
-        tasks.push(receivers::spawn_transforms(sub, fixed, first_shared.clone(), first_receive.clone()));
+        tasks.push(receivers::spawn_transforms(sub, fixed, first.shared.clone(), first.receive.clone()));
     }
     tasks.push(receivers::spawn_clock(entities.clock, clock.clone()));
-    let sources = Sources {
-        node: node.clone(),
-        fqn: fqn.clone(),
-        model: model_name,
-        lanes: lanes
-            .iter()
-            .map(|(input, shared, receive)| LaneSource {
-                input: input.clone(),
-                shared: shared.clone(),
-                receive: receive.clone(),
-            })
-            .collect(),
-        clock,
-        live,
-    };
+    let sources =
+        Sources { node: node.clone(), fqn: fqn.clone(), model: model_name, lanes: lanes.clone(), clock, live };
     tasks.push(diagnostics_publisher::spawn(entities.diagnostics, sources, resolved.node.diagnostics_period_s));
 
     shutdown::wait_for_signal().await?;

@@ -267,7 +267,9 @@ impl NodeSettings {
             diagnostics_period_s: params.f64("diagnostics_period_s")?.unwrap_or(d.diagnostics_period_s),
             trigger_type: match params.string("trigger_type")? {
                 None => d.trigger_type,
-                Some(t) => msgs::trigger_type(&t).expect("checked against the table"),
+                Some(t) => {
+                    msgs::trigger_type(&t).ok_or_else(|| invalid("trigger_type", &format!("'{t}' is unknown")))?
+                }
             },
             trigger_topic: params.string("trigger_topic")?.filter(|t| !t.is_empty()),
             odom_frame,

@@ -10,7 +10,7 @@ use ros2_client::Subscription;
 use tokio::task::JoinHandle;
 
 use super::clock::NodeClock;
-use super::diagnostics::ReceiveStats;
+use super::diagnostics::{InputLane, ReceiveStats};
 use super::logger::{Logger, RateLimited};
 use super::msgs::{Clock, HeaderOnly};
 use super::worker::{Event, Shared};
@@ -56,19 +56,19 @@ pub fn spawn_clouds(
 }
 
 /// The trigger topic → stamps for every input's lane (each counts them).
-pub fn spawn_triggers(sub: Subscription<HeaderOnly>, lanes: Vec<(Arc<Shared>, Arc<ReceiveStats>)>) -> JoinHandle<()> {
+pub fn spawn_triggers(sub: Subscription<HeaderOnly>, lanes: Vec<InputLane>) -> JoinHandle<()> {
     tokio::spawn(async move {
         let stream = sub.async_stream();
         futures::pin_mut!(stream);
         while let Some(item) = stream.next().await {
-            for (shared, stats) in &lanes {
+            for lane in &lanes {
                 match &item {
                     Ok((msg, _)) => {
-                        stats.triggers.fetch_add(1, Ordering::Relaxed);
-                        shared.push(Event::Trigger(msg.header.stamp));
+                        lane.receive.triggers.fetch_add(1, Ordering::Relaxed);
+                        lane.shared.push(Event::Trigger(msg.header.stamp));
                     }
                     Err(_) => {
-                        stats.malformed_triggers.fetch_add(1, Ordering::Relaxed);
+                        lane.receive.malformed_triggers.fetch_add(1, Ordering::Relaxed);
                     }
                 }
             }

@@ -2,14 +2,13 @@
 //! fate (a worker thread that died makes the process exit non-zero).
 
 use std::sync::atomic::Ordering;
-use std::sync::Arc;
 use std::thread::JoinHandle as ThreadHandle;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _};
 use tokio::task::JoinHandle;
 
-use super::diagnostics::ReceiveStats;
+use super::diagnostics::{InputLane, ReceiveStats};
 use super::logger::Logger;
 use super::worker::Shared;
 
@@ -29,16 +28,16 @@ pub async fn wait_for_signal() -> anyhow::Result<()> {
 /// stops `tasks`, and waits briefly for a fit in progress (the worker publishes nothing after the request). An
 /// error if the worker thread had died.
 pub async fn stop(
-    lanes: &[(Option<String>, Arc<Shared>, Arc<ReceiveStats>)],
+    lanes: &[InputLane],
     log: &Logger,
     tasks: Vec<JoinHandle<()>>,
     worker: ThreadHandle<()>,
 ) -> anyhow::Result<()> {
-    for (_, shared, _) in lanes {
-        shared.shutdown();
+    for lane in lanes {
+        lane.shared.shutdown();
     }
-    for (label, shared, receive) in lanes {
-        summary(label.as_deref(), shared, receive, log);
+    for lane in lanes {
+        summary(lane.input.as_deref(), &lane.shared, &lane.receive, log);
     }
     for task in tasks {
         task.abort();
