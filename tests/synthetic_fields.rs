@@ -1,11 +1,13 @@
 //! Fields that follow from geometry stay true in synthetic sweeps: the Ouster bag upsampled ×3 by the engine
 //! (every third scan in), and every synthetic point's `range` (uint32 mm) is its distance from the sensor, as in
-//! the real scans.
+//! the real scans; the KITTI-360 bag upsampled ×2 with each scan's real beams as a `ring` field, and every
+//! synthetic point's `ring` names the beam of the ray it lies on, as the withheld real scan shows the rays.
 
 mod common;
 
 use lidar_upsampler::bag::BagReader;
-use lidar_upsampler::cloud::{decode, Cloud};
+use lidar_upsampler::cloud::{decode, Attribute, Cloud, Column};
+use lidar_upsampler::model::beams::BeamModel;
 use lidar_upsampler::model::{ModelKind, ModelSettings};
 use lidar_upsampler::pipeline::{ModelConfig, OutputConfig, OutputKind, Schedule, Upsampler, UpsamplerConfig};
 
@@ -52,5 +54,97 @@ fn ouster_range_equals_the_point_norm_in_synthetic_sweeps() {
             let worst = worst_range_error_mm(&out.cloud);
             assert!(worst <= 1.0, "{kind:?}: range off ‖xyz‖ by {worst} mm");
         }
+    }
+}
+
+/// The beams of a KITTI-360 scan, from its point order: the raw HDL-64E scans list the beams one after the other,
+/// top to bottom, each in azimuth order, so a beam ends where the azimuth wraps. The last wrap's short tail is
+/// the bottom beam's (64 beams, 0 the top one).
+fn kitti_beams(scan: &Cloud) -> Vec<u16> {
+    let mut beam = 0u16;
+    let mut last_azimuth = f32::NAN;
+    scan.xyz
+        .iter()
+        .map(|p| {
+            let azimuth = p[1].atan2(p[0]);
+            if azimuth - last_azimuth < -std::f32::consts::PI {
+                beam = (beam + 1).min(63);
+            }
+            last_azimuth = azimuth;
+            beam
+        })
+        .collect()
+}
+
+/// The scan with its real beams in two fields: `ring`, which the engine keeps true, and `laser`, a name it does
+/// not know and carries as it is (what every field used to get).
+fn with_rings(scan: &Cloud) -> Cloud {
+    let beams = kitti_beams(scan);
+    let mut attributes = scan.attributes.clone();
+    attributes.push(Attribute::new("ring", 1, Column::U16(beams.clone())));
+    attributes.push(Attribute::new("laser", 1, Column::U16(beams)));
+    Cloud::from_columns(scan.frame_id.clone(), scan.stamp, scan.xyz.clone(), attributes, scan.point_time.clone())
+}
+
+#[test]
+fn kitti_ring_names_the_beam_of_the_ray_each_synthetic_point_lies_on() {
+    let bag = BagReader::open(common::data("kitti360-3000")).unwrap();
+    let scans: Vec<Cloud> = bag
+        .messages(&["/velodyne_points"])
+        .unwrap()
+        .take(13)
+        .map(|m| with_rings(&decode(&m.unwrap().point_cloud2().unwrap()).unwrap().0))
+        .collect();
+    let beams_of = |scan: &Cloud| -> Vec<f64> { kitti_beams(scan).into_iter().map(f64::from).collect() };
+    // The derived beams are the scan's: 64 of them, their elevations falling from the first to the last.
+    for scan in &scans {
+        let beams = kitti_beams(scan);
+        assert_eq!(beams.last(), Some(&63));
+        let mut previous = f32::INFINITY;
+        for b in 0..64u16 {
+            let mut elevations: Vec<f32> = (scan.xyz.iter().zip(&beams))
+                .filter(|(_, &k)| k == b)
+                .map(|(p, _)| p[2].atan2((p[0] * p[0] + p[1] * p[1]).sqrt()))
+                .collect();
+            elevations.sort_by(f32::total_cmp);
+            let median = elevations[elevations.len() / 2];
+            assert!(median < previous, "beam {b} lies below beam {}", b.saturating_sub(1));
+            previous = median;
+        }
+    }
+    // Where the truth is known, the beams a real scan shows name the next real scan's points right: each point
+    // of scan k + 1 gets its own beam from the fit to scan k.
+    for pair in scans.windows(2) {
+        let model = BeamModel::fit(&pair[0].xyz, &beams_of(&pair[0])).unwrap();
+        let truth = beams_of(&pair[1]);
+        let right = model.beams_of(&pair[1].xyz).iter().zip(&truth).filter(|(a, b)| **a == Some(**b)).count();
+        let share = right as f64 / truth.len() as f64;
+        assert!(share >= 0.98, "{share:.4} of a real scan's points get their own beam");
+    }
+    let mut engine = Upsampler::new(UpsamplerConfig {
+        model: ModelConfig { kind: ModelKind::Rigid, settings: ModelSettings::default() },
+        schedule: Schedule::Factor(2),
+        output: OutputConfig { publish_originals: false, fill_edges: false },
+        ..Default::default()
+    });
+    let mut synthetic = Vec::new();
+    for scan in scans.iter().step_by(2) {
+        synthetic.extend(engine.push_sweep(scan.clone()).unwrap());
+    }
+    synthetic.extend(engine.finish().unwrap());
+    assert!(synthetic.len() >= 4, "{} synthetic scans", synthetic.len());
+    for out in &synthetic {
+        // The withheld real scan at this stamp shows the beams' rays at t: the beam each synthetic point lies on.
+        let truth = scans.iter().find(|s| s.stamp == out.cloud.stamp).expect("a withheld scan at the stamp");
+        let on = BeamModel::fit(&truth.xyz, &beams_of(truth)).unwrap().beams_of(&out.cloud.xyz);
+        let field = |name: &str| out.cloud.attribute(name).unwrap().values.clone();
+        let (Column::U16(ring), Column::U16(laser)) = (field("ring"), field("laser")) else { panic!("u16 fields") };
+        let share = |names: &[u16]| {
+            let right = names.iter().zip(&on).filter(|(a, b)| Some(f64::from(**a)) == **b).count();
+            right as f64 / names.len() as f64
+        };
+        let (named, carried) = (share(&ring), share(&laser));
+        eprintln!("{:?}: ring names the beam for {named:.4}, the carried beam {carried:.4}", out.cloud.stamp);
+        assert!(named >= 0.95 && carried < 0.9, "ring names the beam for {named:.4}, the carried one {carried:.4}");
     }
 }

@@ -5,6 +5,7 @@
 //! `Cloud`s; they know nothing of ROS.
 
 pub mod baselines;
+pub mod beams;
 pub mod blend;
 pub mod fault_injection;
 pub mod fit;

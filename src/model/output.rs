@@ -1,9 +1,16 @@
 //! Turning moved points into a publishable sweep: the source sweep's layout and attributes, the target stamp,
 //! per-point times that stay consistent with it, and fields that follow from geometry recomputed: a `range`
 //! field (Ouster's, in mm; or in m) is the moved point's distance from the sensor, in the unit the real sweep
-//! uses (inferred from its own points: the median ratio of `range` to ‖xyz‖, 1 or 1000).
+//! uses (inferred from its own points: the median ratio of `range` to ‖xyz‖, 1 or 1000); a beam field (`ring`,
+//! `channel`) names the beam whose ray the moved point lies on, as the real sweep's own points show the beams'
+//! rays ([`crate::model::beams`]; a point that did not move keeps its own, and a field naming more than 512
+//! distinct values is left as it is).
+//!
+//! For an organized cloud (one row per beam) the grid is kept as it was: a point's row names the real ray it was
+//! moved from, its beam field the ray it now lies on.
 
 use crate::cloud::{Cloud, Time};
+use crate::model::beams::{BeamModel, BEAM_FIELDS};
 
 /// The sweep `source` re-stamped to `stamp` with its points moved to `xyz` (one per source point, same order).
 ///
@@ -15,6 +22,17 @@ pub fn moved_sweep(source: &Cloud, xyz: Vec<[f32; 3]>, stamp: Time) -> Cloud {
     let relative = source.relative_times();
     let range_unit = range_unit(source);
     let mut out = source.clone();
+    for name in BEAM_FIELDS {
+        let Some(beam) = out.attribute_mut(name).filter(|a| a.count == 1) else { continue };
+        let real: Vec<f64> = (0..source.len()).map(|i| beam.values.get_f64(i)).collect();
+        let Some(model) = BeamModel::fit(&source.xyz, &real) else { continue };
+        for (i, found) in model.beams_of(&xyz).into_iter().enumerate() {
+            // A point that did not move keeps the beam that fired it.
+            if let (Some(b), true) = (found, xyz[i] != source.xyz[i]) {
+                beam.values.set_f64(i, b);
+            }
+        }
+    }
     out.xyz = xyz;
     out.stamp = stamp;
     if let Some(times) = relative {
@@ -106,5 +124,22 @@ mod tests {
         );
         let out = moved_sweep(&metres, vec![[0.0, 0.0, 7.5]], Time::new(1, 0));
         assert_eq!(out.attribute("range").unwrap().values, Column::F32(vec![7.5]));
+    }
+
+    #[test]
+    fn a_ring_field_names_the_beam_the_moved_point_lies_on() {
+        // Two beams, level and 10° up, each with a ray straight ahead; the level point is moved up onto the
+        // upper beam's ray, the upper one stays.
+        let up = 10f32.to_radians();
+        let source = Cloud::from_columns(
+            "lidar",
+            Time::new(1, 0),
+            vec![[5.0, 0.0, 0.0], [5.0 * up.cos(), 0.0, 5.0 * up.sin()]],
+            vec![Attribute::new("ring", 1, Column::U16(vec![0, 1]))],
+            None,
+        );
+        let moved = vec![[4.0 * up.cos(), 0.0, 4.0 * up.sin()], source.xyz[1]];
+        let out = moved_sweep(&source, moved, Time::new(1, 0));
+        assert_eq!(out.attribute("ring").unwrap().values, Column::U16(vec![1, 1]));
     }
 }
