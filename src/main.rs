@@ -188,10 +188,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    // ros2-client warns of every service request without a related sample identity, which is every request
+    // from rmw_cyclonedds (its mapping carries the identity in the payload): not worth a line per `ros2 param`.
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,rustdds=error,ros2_client=warn".into()),
+                .unwrap_or_else(|_| "info,rustdds=error,ros2_client=warn,ros2_client::service::wrappers=error".into()),
         )
         .with_writer(std::io::stderr)
         .init();

@@ -6,7 +6,10 @@
 //!   (Chamfer) to the withheld real sweep than both real neighbours in most intervals and on average; end-to-end latency measured;
 //! - a Cyclone publisher drives a namespaced, remapped node on sim time (`/clock` as rosgraph_msgs/Clock) with
 //!   camera triggers, clouds (some malformed, counted, never fatal), and changes a parameter at runtime over the
-//!   `set_parameters` service; /diagnostics and /rosout come back.
+//!   `set_parameters` service; /diagnostics and /rosout come back;
+//! - a Cyclone parameter client in rmw_cyclonedds's service mapping (a request header in the payload, echoed in
+//!   the reply) and one in the enhanced mapping of rmw_fastrtps list, get, describe and set the node's
+//!   parameters, and the output rate follows a live `upsample_factor`.
 //!
 //! Network rule: every test runs in a private network namespace that has only `lo`. A test started outside one
 //! re-runs itself (the same test binary, that test only) under `unshare --net`; all participants are loopback only.
@@ -967,4 +970,113 @@ fn dds_two_inputs_share_the_worker_in_turn() {
     let last = diags.last().expect("diagnostics received");
     let names: Vec<&str> = last["status"].as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
     assert_eq!(names, [format!("lidar_upsampler: upsampler {TOPIC}"), format!("lidar_upsampler: upsampler {KITTI}")]);
+}
+
+/// One run of the `params` peer against a node (rigid off: `nearest`, factor 2), in `mapping`.
+fn parameter_client_run(mapping: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
+    let mut node = Proc::spawn(
+        "node",
+        Command::new(BIN).args([
+            "node",
+            "--ros-args",
+            "-r",
+            "__node:=up",
+            "-r",
+            "points_in:=/cloud_in",
+            "-p",
+            "model:=nearest",
+            "-p",
+            "upsample_factor:=2",
+            "-p",
+            "publish_originals:=false",
+        ]),
+        dir,
+    );
+    let mut peer = Proc::spawn(
+        "params",
+        &mut python_peer(&[
+            "params",
+            "--mapping",
+            mapping,
+            "--node",
+            "/up",
+            "--points-in",
+            "/cloud_in",
+            "--points-out",
+            "/points_out",
+            "--sweeps",
+            "24",
+            "--factor",
+            "4",
+        ]),
+        dir,
+    );
+    let out = peer.child.stdout.take().unwrap();
+    let result = read_json(out, &peer);
+    assert!(result.get("error").is_none(), "{mapping}: {result}\nnode log:\n{}", node.log());
+    let (status, _) = node.stop("-INT");
+    assert!(status.success(), "node exit {status}:\n{}", node.log());
+    let r = &result["replies"];
+    eprintln!(
+        "{mapping}: {} parameters listed; get {}; set {}; set_bad {}",
+        r["list"].as_array().map_or(0, Vec::len),
+        r["get"],
+        r["set"],
+        r["set_bad"]
+    );
+    assert_eq!(result["foreign_replies"], 0, "{mapping}: every reply echoes its request's header");
+
+    // list: the node's parameters; get: their values; describe: range and live flag from the table.
+    let names: Vec<&str> = r["list"].as_array().expect("a list reply").iter().map(|v| v.as_str().unwrap()).collect();
+    for name in ["upsample_factor", "model", "output_rate_hz", "use_sim_time", "model_settings.rigid.icp.voxel"] {
+        assert!(names.contains(&name), "{mapping}: {name} listed in {names:?}");
+    }
+    let get = r["get"].as_array().expect("a get reply");
+    assert_eq!((get[0]["type"].as_u64(), get[0]["integer"].as_i64()), (Some(2), Some(2)), "{mapping}: {get:?}");
+    assert_eq!((get[1]["type"].as_u64(), get[1]["string"].as_str()), (Some(4), Some("nearest")), "{mapping}");
+    let described = r["describe"].as_array().expect("a describe reply");
+    assert_eq!(described[0]["name"], "upsample_factor");
+    assert_eq!(described[0]["read_only"], false, "{mapping}: upsample_factor is live");
+    assert_eq!(described[0]["integer_range"], serde_json::json!([[1, 100, 1]]), "{mapping}");
+    assert_eq!(described[1]["read_only"], true, "{mapping}: model is not live");
+    // set: applied live; a bad value refused with the parameter's name and its range; the value stays.
+    assert_eq!(r["set"][0]["successful"], true, "{mapping}: {r}");
+    assert_eq!(r["set_bad"][0]["successful"], false, "{mapping}: {r}");
+    let reason = r["set_bad"][0]["reason"].as_str().unwrap();
+    assert!(reason.contains("upsample_factor") && reason.contains("1..=100"), "{mapping}: {reason}");
+    assert_eq!(r["get_after"][0]["integer"], 4, "{mapping}: {r}");
+
+    // The output rate follows: one synthetic sweep per input interval before the set, three after it.
+    let sweeps: Vec<i64> = result["sweeps"].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect();
+    let switch = result["switch_ns"].as_i64().unwrap();
+    let stamps: Vec<i64> = result["clouds"]["/points_out"].as_array().unwrap().iter().map(stamp_of).collect();
+    let (mut before, mut after) = (Vec::new(), Vec::new());
+    for w in sweeps.windows(2) {
+        let inside = stamps.iter().filter(|&&s| s > w[0] && s < w[1]).count();
+        if inside == 0 {
+            continue; // not filled (the window's edges, or a skipped fit)
+        }
+        // The interval being filled when the set arrived may be either.
+        if w[1] < switch - 300_000_000 {
+            before.push(inside);
+        } else if w[0] > switch {
+            after.push(inside);
+        }
+    }
+    eprintln!("{mapping}: synthetic sweeps per interval before the set {before:?}, after {after:?}");
+    assert!(before.len() >= 4 && before.iter().all(|&n| n == 1), "{mapping}: before {before:?}");
+    assert!(after.len() >= 4 && after.iter().all(|&n| n == 3), "{mapping}: after {after:?}");
+}
+
+#[test]
+fn dds_parameter_services_answer_both_mappings() {
+    if !in_private_netns("dds_parameter_services_answer_both_mappings") {
+        return;
+    }
+    assert_eq!(interfaces(), ["lo"], "only loopback");
+    // rmw_cyclonedds's request header, and the bare requests of rmw_fastrtps, served by the same node.
+    parameter_client_run("cyclone");
+    parameter_client_run("enhanced");
 }

@@ -1,6 +1,6 @@
 //! The ROS 2 door into the engine: `--ros-args` (remaps, parameters, params files), names, the DDS
 //! environment, the node's messages, QoS profiles, parameters (declared, served, set live), clock, log,
-//! diagnostics, the fitting worker, the node itself (`node` wires `entities`, `receivers`, `worker`,
+//! diagnostics, the two service mappings, the fitting worker, the node itself (`node` wires `entities`, `receivers`, `worker`,
 //! `diagnostics_publisher` and `shutdown` together) and `play` (bag → DDS). Only this module and `bag` see
 //! messages; the engine is `pipeline::Upsampler`.
 
@@ -21,6 +21,7 @@ pub mod parameters;
 pub mod play;
 pub mod qos;
 pub mod receivers;
+pub mod service_mapping;
 pub mod shutdown;
 pub mod worker;
 

@@ -3,8 +3,10 @@
 //! instead of by ros2-client so that `describe_parameters` returns the node's descriptions, read-only flags and
 //! numeric ranges (ros2-client answers "description missing"). Values live in ros2-client's store: get/set go
 //! through `Node::get_parameter`/`set_parameter`, which run the node's validator and set action and publish
-//! `/parameter_events`. Service mapping: "enhanced" (request id in the RTPS inline QoS, falling back to the
-//! sample's own identity, so a plain DDS writer works as a client too).
+//! `/parameter_events`. Both service mappings are served on the same topics ([`super::service_mapping`]): a
+//! request from rmw_fastrtps or rmw_connextdds ("enhanced") and one from rmw_cyclonedds (a 16-byte header before
+//! the request, echoed in the reply) each get their reply in their own form. A payload that is neither is
+//! logged and left unanswered.
 
 use std::sync::Arc;
 
@@ -19,6 +21,7 @@ use ros2_client::rcl_interfaces::{
 use ros2_client::{Name, Node, Parameter, ParameterValue, ServiceMapping, ServiceTypeName};
 
 use super::parameters::ParamSpec;
+use super::service_mapping::{decode_request, encode_reply, RawPayload};
 use crate::pipeline::Allowed;
 
 fn type_code(v: &ParameterValue) -> u8 {
@@ -96,17 +99,27 @@ fn list(names: &[String], prefixes: &[String], depth: u64) -> ListParametersResu
     result
 }
 
+/// A parameter service's server: raw payloads in and out, so that both mappings reach it.
+type RawServer = ros2_client::Server<RawPayload, RawPayload>;
+
 macro_rules! serve {
-    ($server:expr, |$req:ident| $answer:expr) => {{
+    ($server:expr, |$req:ident: $ty:ty| $answer:expr) => {{
         let server = $server;
         tokio::spawn(async move {
             let stream = server.receive_request_stream();
             futures::pin_mut!(stream);
             while let Some(item) = stream.next().await {
                 match item {
-                    Ok((id, $req)) => {
+                    Ok((id, payload)) => {
+                        let (mapping, $req) = match decode_request::<$ty>(&payload) {
+                            Ok(decoded) => decoded,
+                            Err(e) => {
+                                tracing::warn!("parameter service request: {e}");
+                                continue;
+                            }
+                        };
                         let response = $answer;
-                        if let Err(e) = server.async_send_response(id, response).await {
+                        if let Err(e) = server.async_send_response(id, encode_reply(mapping, &response)).await {
                             tracing::warn!("parameter service response: {e:?}");
                         }
                     }
@@ -120,12 +133,12 @@ macro_rules! serve {
 /// Creates the services on `node` (namespaced under its name) and spawns their tasks on the current runtime.
 /// `node` must be shared with the tasks, so this takes a closure that yields it once the node is in an `Arc`.
 pub struct ParamServices {
-    get: ros2_client::Server<GetParametersRequest, GetParametersResponse>,
-    types: ros2_client::Server<GetParameterTypesRequest, GetParameterTypesResponse>,
-    set: ros2_client::Server<SetParametersRequest, SetParametersResponse>,
-    atomic: ros2_client::Server<SetParametersRequest, SetParametersAtomicallyResponse>,
-    list: ros2_client::Server<ListParametersRequest, ListParametersResponse>,
-    describe: ros2_client::Server<DescribeParametersRequest, DescribeParametersResponse>,
+    get: RawServer,
+    types: RawServer,
+    set: RawServer,
+    atomic: RawServer,
+    list: RawServer,
+    describe: RawServer,
 }
 
 impl ParamServices {
@@ -158,7 +171,7 @@ impl ParamServices {
     /// Starts answering.
     pub fn spawn(self, node: Arc<Node>, specs: Arc<Vec<ParamSpec>>) -> Vec<tokio::task::JoinHandle<()>> {
         let n = node.clone();
-        let get = serve!(self.get, |req| GetParametersResponse {
+        let get = serve!(self.get, |req: GetParametersRequest| GetParametersResponse {
             values: req
                 .names
                 .iter()
@@ -166,11 +179,11 @@ impl ParamServices {
                 .collect(),
         });
         let n = node.clone();
-        let types = serve!(self.types, |req| GetParameterTypesResponse {
+        let types = serve!(self.types, |req: GetParameterTypesRequest| GetParameterTypesResponse {
             values: req.names.iter().map(|name| n.get_parameter(name).as_ref().map(type_code).unwrap_or(0)).collect(),
         });
         let n = node.clone();
-        let set = serve!(self.set, |req| SetParametersResponse {
+        let set = serve!(self.set, |req: SetParametersRequest| SetParametersResponse {
             results: req
                 .parameter
                 .into_iter()
@@ -179,7 +192,7 @@ impl ParamServices {
                 .collect(),
         });
         let n = node.clone();
-        let atomic = serve!(self.atomic, |req| {
+        let atomic = serve!(self.atomic, |req: SetParametersRequest| {
             // All or nothing: every value must pass before any is set (the validator runs again on set).
             let params: Vec<Parameter> = req.parameter.into_iter().map(Parameter::from).collect();
             let mut result: Result<(), String> = Ok(());
@@ -200,11 +213,11 @@ impl ParamServices {
             SetParametersAtomicallyResponse { result: result.into() }
         });
         let n = node.clone();
-        let lst = serve!(self.list, |req| ListParametersResponse {
+        let lst = serve!(self.list, |req: ListParametersRequest| ListParametersResponse {
             result: list(&n.list_parameters(), &req.prefixes, req.depth)
         });
         let n = node;
-        let desc = serve!(self.describe, |req| DescribeParametersResponse {
+        let desc = serve!(self.describe, |req: DescribeParametersRequest| DescribeParametersResponse {
             values: req.names.iter().map(|name| describe(&specs, &n, name)).collect(),
         });
         vec![get, types, set, atomic, lst, desc]

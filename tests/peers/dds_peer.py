@@ -10,6 +10,10 @@ Modes:
   scenario  the node-behaviour scenario: /clock, clouds interleaved with malformed ones of every kind, camera
             triggers, triggers with absurd stamps (a participant of their own), runtime parameter changes good
             and bad (another participant), all from Cyclone; records what the node sends back
+  params    a parameter client as `ros2 param` is one, in either service mapping (--mapping): `cyclone` is
+            rmw_cyclonedds's wire form (a {uint64 guid; int64 seq} header before the request, the reply only
+            taken when it echoes the header), `enhanced` rmw_fastrtps's (the bare request); lists, gets,
+            describes and sets parameters while clouds stream in, and records the output's stamps
 """
 import argparse
 import json
@@ -17,6 +21,7 @@ import os
 import sys
 import threading
 import time
+import types
 from dataclasses import dataclass, field
 
 LOOPBACK = (
@@ -33,7 +38,7 @@ from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.idl import IdlStruct  # noqa: E402
 from cyclonedds.idl._machinery import BytesMachine  # noqa: E402
-from cyclonedds.idl.types import float64, int32, int64, sequence, uint8, uint32  # noqa: E402
+from cyclonedds.idl.types import float64, int32, int64, sequence, uint8, uint32, uint64  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
@@ -161,6 +166,65 @@ class SetParametersResult(IdlStruct, typename='rcl_interfaces::msg::dds_::SetPar
 @dataclass
 class SetParametersResponse(IdlStruct, typename='rcl_interfaces::srv::dds_::SetParameters_Response_'):
     results: sequence[SetParametersResult]
+
+
+@dataclass
+class FloatingPointRange(IdlStruct, typename='rcl_interfaces::msg::dds_::FloatingPointRange_'):
+    from_value: float64
+    to_value: float64
+    step: float64
+
+
+@dataclass
+class IntegerRange(IdlStruct, typename='rcl_interfaces::msg::dds_::IntegerRange_'):
+    from_value: int64
+    to_value: int64
+    step: uint64
+
+
+@dataclass
+class ParameterDescriptor(IdlStruct, typename='rcl_interfaces::msg::dds_::ParameterDescriptor_'):
+    name: str
+    type: uint8
+    description: str
+    additional_constraints: str
+    read_only: bool
+    dynamic_typing: bool
+    floating_point_range: sequence[FloatingPointRange]
+    integer_range: sequence[IntegerRange]
+
+
+@dataclass
+class ListParametersResult(IdlStruct, typename='rcl_interfaces::msg::dds_::ListParametersResult_'):
+    names: sequence[str]
+    prefixes: sequence[str]
+
+
+def service_types(cyclone):
+    """The request and reply structs of the parameter services in one mapping: rmw_cyclonedds puts
+    `{uint64 guid; int64 seq}` before the members (same DDS type names), the enhanced mapping does not."""
+    header = {'guid': uint64, 'seq': int64} if cyclone else {}
+
+    def struct(name, typename, members):
+        annotations = {**header, **members}
+        cls = types.new_class(name, (IdlStruct,), {'typename': typename},
+                              lambda ns: ns.update({'__annotations__': annotations}))
+        return dataclass(cls)
+
+    srv = 'rcl_interfaces::srv::dds_::'
+    return {
+        'list_parameters': (struct('ListReq', srv + 'ListParameters_Request_',
+                                   {'prefixes': sequence[str], 'depth': uint64}),
+                            struct('ListRep', srv + 'ListParameters_Response_', {'result': ListParametersResult})),
+        'get_parameters': (struct('GetReq', srv + 'GetParameters_Request_', {'names': sequence[str]}),
+                           struct('GetRep', srv + 'GetParameters_Response_', {'values': sequence[ParameterValue]})),
+        'describe_parameters': (struct('DescReq', srv + 'DescribeParameters_Request_', {'names': sequence[str]}),
+                                struct('DescRep', srv + 'DescribeParameters_Response_',
+                                       {'descriptors': sequence[ParameterDescriptor]})),
+        'set_parameters': (struct('SetReq', srv + 'SetParameters_Request_', {'parameters': sequence[Parameter]}),
+                           struct('SetRep', srv + 'SetParameters_Response_',
+                                  {'results': sequence[SetParametersResult]})),
+    }
 
 
 def raw_bytes(cls, member='data'):
@@ -492,6 +556,94 @@ def scenario(args):
     print(json.dumps(result), flush=True)
 
 
+def param_value(ptype, b=False, i=0, d=0.0, s=''):
+    return ParameterValue(type=ptype, bool_value=b, integer_value=i, double_value=d, string_value=s,
+                          byte_array_value=[], bool_array_value=[], integer_array_value=[], double_array_value=[],
+                          string_array_value=[])
+
+
+def value_json(v):
+    return {'type': v.type, 'bool': v.bool_value, 'integer': v.integer_value, 'double': v.double_value,
+            'string': v.string_value}
+
+
+def params(args):
+    """See the module doc. Prints the replies and what came out."""
+    cyclone = args.mapping == 'cyclone'
+    p = Participant()
+    rec = Recorder(p, meta_only=[args.points_out])
+    clouds_w = p.writer(args.points_in, PointCloud2, RELIABLE_QOS)
+    p_srv = Participant()
+    services = {}
+    for name, (req_t, rep_t) in service_types(cyclone).items():
+        services[name] = (req_t, p_srv.writer(f'{args.node}/{name}Request', req_t, RELIABLE_QOS, prefix='rq'),
+                          p_srv.reader(f'{args.node}/{name}Reply', rep_t, RELIABLE_QOS, prefix='rr'))
+    deadline = time.monotonic() + 20
+    while not (clouds_w.get_publication_matched_status().current_count > 0 and rec.matched(args.points_out) > 0
+               and all(w.get_publication_matched_status().current_count > 0
+                       and r.get_subscription_matched_status().current_count > 0 for _, w, r in services.values())):
+        if time.monotonic() > deadline:
+            print(json.dumps({'error': 'node not discovered'}), flush=True)
+            return
+        time.sleep(0.05)
+    time.sleep(0.5)
+
+    guid = int.from_bytes(os.urandom(8), 'little')   # rmw_cyclonedds: the request writer's 64-bit handle
+    seq = [0]
+    foreign = [0]   # replies that did not echo our request's header
+
+    def call(name, **members):
+        req_t, writer, reader = services[name]
+        seq[0] += 1
+        header = {'guid': guid, 'seq': seq[0]} if cyclone else {}
+        writer.write(req_t(**header, **members))
+        end = time.monotonic() + 5
+        while time.monotonic() < end:
+            for sample in reader.take(N=10):
+                if not sample.sample_info.valid_data:
+                    continue
+                if cyclone and (sample.guid, sample.seq) != (guid, seq[0]):
+                    foreign[0] += 1
+                    continue
+                return sample
+            time.sleep(0.01)
+        return None
+
+    replies = {}
+
+    def record(key, reply, convert):
+        replies[key] = None if reply is None else convert(reply)
+
+    sweeps, switch_ns = [], None
+    for i in range(args.sweeps):
+        stamp = now_ns()
+        clouds_w.write(xyzi_cloud(stamp, 'lidar', 2000, 0.05 * i))
+        sweeps.append(stamp)
+        if i == 2:
+            record('list', call('list_parameters', prefixes=[], depth=0), lambda r: list(r.result.names))
+            record('get', call('get_parameters', names=['upsample_factor', 'model']),
+                   lambda r: [value_json(v) for v in r.values])
+            record('describe', call('describe_parameters', names=['upsample_factor', 'model']),
+                   lambda r: [{'name': d.name, 'type': d.type, 'description': d.description,
+                               'read_only': d.read_only,
+                               'integer_range': [[x.from_value, x.to_value, x.step] for x in d.integer_range]}
+                              for d in r.descriptors])
+        if i == args.sweeps // 2:
+            results = lambda r: [{'successful': x.successful, 'reason': x.reason} for x in r.results]
+            record('set', call('set_parameters', parameters=[
+                Parameter(name='upsample_factor', value=param_value(2, i=args.factor))]), results)
+            switch_ns = stamp
+            record('set_bad', call('set_parameters', parameters=[
+                Parameter(name='upsample_factor', value=param_value(2, i=0))]), results)
+            record('get_after', call('get_parameters', names=['upsample_factor']),
+                   lambda r: [value_json(v) for v in r.values])
+        time.sleep(max(0.0, stamp / 1e9 + 0.1 - time.time()))
+    time.sleep(args.tail)
+    result = rec.finish()
+    result.update(replies=replies, sweeps=sweeps, switch_ns=switch_ns, foreign_replies=foreign[0])
+    print(json.dumps(result), flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest='mode', required=True)
@@ -512,8 +664,16 @@ def main():
     sc.add_argument('--sweeps', type=int, default=14)
     sc.add_argument('--sim-start-ns', type=int, default=1000 * 1_000_000_000)
     sc.add_argument('--tail', type=float, default=2.5)
+    pa = sub.add_parser('params')
+    pa.add_argument('--mapping', choices=['cyclone', 'enhanced'], required=True)
+    pa.add_argument('--node', required=True)
+    pa.add_argument('--points-in', required=True)
+    pa.add_argument('--points-out', required=True)
+    pa.add_argument('--sweeps', type=int, default=24)
+    pa.add_argument('--factor', type=int, default=4, help='upsample_factor set halfway')
+    pa.add_argument('--tail', type=float, default=2.0)
     args = ap.parse_args()
-    {'listen': listen, 'scenario': scenario}[args.mode](args)
+    {'listen': listen, 'scenario': scenario, 'params': params}[args.mode](args)
     sys.stdout.flush()
     os._exit(0)  # do not wait for Cyclone's threads
 
