@@ -32,74 +32,131 @@ pub const MAX_BEAMS: usize = 512;
 pub const BEAM_FIELDS: [&str; 2] = ["ring", "channel"];
 
 /// Azimuth sector, elevation (rad) and inverse range (1/m) of a point; `None` at the origin or when not finite.
-fn seen(p: &[f32; 3]) -> Option<(usize, f64, f64)> {
-    let [x, y, z] = p.map(|v| v as f64);
+fn seen(p: &[f32; 3]) -> Option<(usize, f32, f32)> {
+    let [x, y, z] = *p;
     let horizontal = (x * x + y * y).sqrt();
     let range = (horizontal * horizontal + z * z).sqrt();
     if !(range.is_finite() && range > 0.0) {
         return None;
     }
-    let turn = (y.atan2(x) + std::f64::consts::PI) / std::f64::consts::TAU;
-    let sector = ((turn * SECTORS as f64) as usize).min(SECTORS - 1);
+    let turn = (y.atan2(x) + std::f32::consts::PI) / std::f32::consts::TAU;
+    let sector = ((turn * SECTORS as f32) as usize).min(SECTORS - 1);
     Some((sector, z.atan2(horizontal), 1.0 / range))
-}
-
-/// One beam: its value in the field, its elevation (rad) per sector at infinite range, and its range term.
-#[derive(Debug, Clone, PartialEq)]
-struct Beam {
-    value: f64,
-    elevation: [f64; SECTORS],
-    per_inverse_range: f64,
 }
 
 /// Sums over a beam's points in one sector: count, Σ elevation, Σ u, Σ elevation·u, Σ u² (u = 1 / range).
 type Sums = [f64; 5];
 
-/// The beams of one real sweep.
+/// The beams of one real sweep: per beam its value in the field, its elevation (rad) per sector at infinite
+/// range and its range term (rad·m).
 #[derive(Debug, Clone, PartialEq)]
 pub struct BeamModel {
-    beams: Vec<Beam>,
+    values: Vec<f64>,
+    /// Sector-major: `elevation[sector · beams + beam]`, so that one sector's beams lie side by side.
+    elevation: Vec<f32>,
+    per_inverse_range: Vec<f32>,
+}
+
+/// Each point's beam as an index into the distinct values (in order of first appearance), `u32::MAX` for a
+/// non-finite value, and the values; `None` beyond [`MAX_BEAMS`] of them. Integral values below
+/// [`MAX_BEAMS`] (every driver's ring numbers) take a table, others a hash map.
+fn beam_indices(beams: &[f64]) -> Option<(Vec<u32>, Vec<f64>)> {
+    let mut table = vec![u32::MAX; MAX_BEAMS];
+    let mut others: HashMap<u64, u32> = HashMap::new();
+    let mut values = Vec::new();
+    let mut indices = Vec::with_capacity(beams.len());
+    for &value in beams {
+        if !value.is_finite() {
+            indices.push(u32::MAX);
+            continue;
+        }
+        let slot = if value >= 0.0 && value < MAX_BEAMS as f64 && value.fract() == 0.0 {
+            &mut table[value as usize]
+        } else {
+            others.entry(value.to_bits()).or_insert(u32::MAX)
+        };
+        if *slot == u32::MAX {
+            if values.len() == MAX_BEAMS {
+                return None;
+            }
+            *slot = values.len() as u32;
+            values.push(value);
+        }
+        indices.push(*slot);
+    }
+    Some((indices, values))
 }
 
 impl BeamModel {
     /// Fits the beams of `xyz` (a real sweep in its own sensor frame), `beams` giving each point's beam. `None`
     /// when no point can be fitted or the field names more than [`MAX_BEAMS`] distinct values.
     pub fn fit(xyz: &[[f32; 3]], beams: &[f64]) -> Option<Self> {
-        let mut index_of: HashMap<u64, usize> = HashMap::new();
-        let mut sums: Vec<[Sums; SECTORS]> = Vec::new();
-        let mut values = Vec::new();
-        for (p, &value) in xyz.iter().zip(beams) {
-            let Some((sector, elevation, u)) = seen(p) else { continue };
-            if !value.is_finite() {
-                continue;
-            }
-            let next = index_of.len();
-            let k = *index_of.entry(value.to_bits()).or_insert(next);
-            if k == next {
-                if next == MAX_BEAMS {
-                    return None;
-                }
-                sums.push([[0.0; 5]; SECTORS]);
-                values.push(value);
-            }
-            let s = &mut sums[k][sector];
-            for (total, add) in s.iter_mut().zip([1.0, elevation, u, elevation * u, u * u]) {
-                *total += add;
-            }
-        }
-        if values.is_empty() {
+        let (indices, values) = beam_indices(beams)?;
+        let count = values.len();
+        if count == 0 {
             return None;
         }
-        let beams = values.into_iter().zip(&sums).map(|(value, sectors)| Beam::fit(value, sectors)).collect();
-        Some(Self { beams })
+        let slots = count * SECTORS;
+        let sums = xyz
+            .par_iter()
+            .zip(indices.par_iter())
+            .with_min_len(4096)
+            .fold(
+                || vec![[0.0f64; 5]; slots],
+                |mut sums, (p, &k)| {
+                    if let (Some((sector, elevation, u)), true) = (seen(p), k != u32::MAX) {
+                        let (e, u) = (elevation as f64, u as f64);
+                        let s = &mut sums[k as usize * SECTORS + sector];
+                        for (total, add) in s.iter_mut().zip([1.0, e, u, e * u, u * u]) {
+                            *total += add;
+                        }
+                    }
+                    sums
+                },
+            )
+            .reduce(
+                || vec![[0.0f64; 5]; slots],
+                |mut a, b| {
+                    for (x, y) in a.iter_mut().zip(&b) {
+                        x.iter_mut().zip(y).for_each(|(x, y)| *x += y);
+                    }
+                    a
+                },
+            );
+        let mut elevation = vec![f32::NAN; slots];
+        let mut per_inverse_range = Vec::with_capacity(count);
+        let mut fitted_any = false;
+        for (k, sectors) in sums.chunks_exact(SECTORS).enumerate() {
+            let (fitted, h) = fit_beam(sectors);
+            per_inverse_range.push(h);
+            let Some(fitted) = fitted else { continue };
+            fitted_any = true;
+            for (sector, e) in fitted.into_iter().enumerate() {
+                elevation[sector * count + k] = e;
+            }
+        }
+        fitted_any.then_some(Self { values, elevation, per_inverse_range })
+    }
+
+    fn beams(&self) -> usize {
+        self.values.len()
     }
 
     /// The beam whose fitted elevation at the azimuth and range of `p` (in the same sensor frame) is nearest the
     /// elevation of `p`; `None` for the origin or a non-finite point.
     pub fn beam_of(&self, p: &[f32; 3]) -> Option<f64> {
         let (sector, elevation, u) = seen(p)?;
-        let off = |b: &Beam| (b.elevation[sector] + b.per_inverse_range * u - elevation).abs();
-        self.beams.iter().min_by(|a, b| off(a).total_cmp(&off(b))).map(|b| b.value)
+        let count = self.beams();
+        let row = &self.elevation[sector * count..(sector + 1) * count];
+        let (mut best, mut best_off) = (None, f32::INFINITY);
+        for (k, (&e, &h)) in row.iter().zip(&self.per_inverse_range).enumerate() {
+            // A beam without points (NaN) is never nearer.
+            let off = (e + h * u - elevation).abs();
+            if off < best_off {
+                (best, best_off) = (Some(k), off);
+            }
+        }
+        best.map(|k| self.values[k])
     }
 
     /// [`BeamModel::beam_of`] for every point, in parallel.
@@ -108,24 +165,29 @@ impl BeamModel {
     }
 }
 
-impl Beam {
-    /// The least-squares fit of `elevation = e[sector] + h·u` to a beam's sums: `h` from the deviations from
-    /// each sector's means pooled over the sectors; a sector without points gets the beam's mean elevation.
-    fn fit(value: f64, sectors: &[Sums; SECTORS]) -> Self {
-        let (mut covariance, mut variance) = (0.0, 0.0);
-        for [n, e, u, eu, uu] in sectors.iter().filter(|s| s[0] > 0.0) {
-            covariance += eu - e * u / n;
-            variance += uu - u * u / n;
-        }
-        let per_inverse_range = if variance > 1e-12 { covariance / variance } else { 0.0 };
-        let total: Sums = sectors.iter().fold([0.0; 5], |mut t, s| {
-            t.iter_mut().zip(s).for_each(|(a, b)| *a += b);
-            t
-        });
-        let mean = (total[1] - per_inverse_range * total[2]) / total[0];
-        let elevation = sectors.map(|[n, e, u, ..]| if n > 0.0 { (e - per_inverse_range * u) / n } else { mean });
-        Self { value, elevation, per_inverse_range }
+/// The least-squares fit of `elevation = e[sector] + h·u` to one beam's sums: `h` from the deviations from each
+/// sector's means pooled over the sectors; a sector without points gets the beam's mean elevation. `None` for
+/// the elevations of a beam without points.
+fn fit_beam(sectors: &[Sums]) -> (Option<[f32; SECTORS]>, f32) {
+    let (mut covariance, mut variance) = (0.0, 0.0);
+    for [n, e, u, eu, uu] in sectors.iter().filter(|s| s[0] > 0.0) {
+        covariance += eu - e * u / n;
+        variance += uu - u * u / n;
     }
+    let h = if variance > 1e-12 { covariance / variance } else { 0.0 };
+    let total: Sums = sectors.iter().fold([0.0; 5], |mut t, s| {
+        t.iter_mut().zip(s).for_each(|(a, b)| *a += b);
+        t
+    });
+    if total[0] == 0.0 {
+        return (None, 0.0);
+    }
+    let mean = (total[1] - h * total[2]) / total[0];
+    let mut elevation = [0.0f32; SECTORS];
+    for (e, &[n, sum_e, sum_u, ..]) in elevation.iter_mut().zip(sectors) {
+        *e = (if n > 0.0 { (sum_e - h * sum_u) / n } else { mean }) as f32;
+    }
+    (Some(elevation), h as f32)
 }
 
 #[cfg(test)]
@@ -174,12 +236,13 @@ mod tests {
         assert_eq!(right, beams.len(), "{right} of {}", beams.len());
         // The beams above the horizon see the wall at every range from 8 m out: their range term is the lift.
         // (A beam that sees only level ground sees it at one range per sector, where elevation alone fits.)
-        for beam in model.beams.iter().filter(|b| b.value >= 26.0) {
-            assert!((beam.per_inverse_range - 0.15).abs() < 0.015, "range term {}", beam.per_inverse_range);
+        for (value, h) in model.values.iter().zip(&model.per_inverse_range) {
+            if *value >= 26.0 {
+                assert!((h - 0.15).abs() < 0.015, "beam {value}: range term {h}");
+            }
         }
         // One elevation per beam from the origin, without the range term, names the wrong beam for many.
-        let flat =
-            BeamModel { beams: model.beams.iter().map(|b| Beam { per_inverse_range: 0.0, ..b.clone() }).collect() };
+        let flat = BeamModel { per_inverse_range: vec![0.0; model.beams()], ..model.clone() };
         let wrong = flat.beams_of(&xyz).iter().zip(&beams).filter(|(a, b)| a.unwrap() != **b).count();
         assert!(wrong > beams.len() / 10, "{wrong}");
     }
