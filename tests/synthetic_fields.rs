@@ -9,7 +9,7 @@ use lidar_upsampler::bag::BagReader;
 use lidar_upsampler::cloud::{decode, Attribute, Cloud, Column};
 use lidar_upsampler::model::beams::BeamModel;
 use lidar_upsampler::model::{ModelKind, ModelSettings};
-use lidar_upsampler::pipeline::{ModelConfig, OutputConfig, OutputKind, Schedule, Upsampler, UpsamplerConfig};
+use lidar_upsampler::pipeline::{ModelConfig, Output, OutputConfig, OutputKind, Schedule, Upsampler, UpsamplerConfig};
 
 /// The largest |range − 1000·‖xyz‖| (mm) over a sweep's points.
 fn worst_range_error_mm(cloud: &Cloud) -> f64 {
@@ -25,6 +25,22 @@ fn worst_range_error_mm(cloud: &Cloud) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The engine's synthetic sweeps (no originals) from every `factor`-th scan, upsampled ×`factor` by `kind`.
+fn upsampled(scans: &[Cloud], factor: u32, kind: ModelKind, fill_edges: bool) -> Vec<Output> {
+    let mut engine = Upsampler::new(UpsamplerConfig {
+        model: ModelConfig { kind, settings: ModelSettings::default() },
+        schedule: Schedule::Factor(factor),
+        output: OutputConfig { publish_originals: false, fill_edges },
+        ..Default::default()
+    });
+    let mut synthetic = Vec::new();
+    for scan in scans.iter().step_by(factor as usize) {
+        synthetic.extend(engine.push_sweep(scan.clone()).unwrap());
+    }
+    synthetic.extend(engine.finish().unwrap());
+    synthetic
+}
+
 #[test]
 fn ouster_range_equals_the_point_norm_in_synthetic_sweeps() {
     let bag = BagReader::open(common::data("ouster-os0-8")).unwrap();
@@ -37,17 +53,7 @@ fn ouster_range_equals_the_point_norm_in_synthetic_sweeps() {
         assert!(worst_range_error_mm(scan) <= 1.0, "a real scan's range is its norm in mm");
     }
     for kind in [ModelKind::Rigid, ModelKind::Nearest] {
-        let mut engine = Upsampler::new(UpsamplerConfig {
-            model: ModelConfig { kind, settings: ModelSettings::default() },
-            schedule: Schedule::Factor(3),
-            output: OutputConfig { publish_originals: false, fill_edges: true },
-            ..Default::default()
-        });
-        let mut synthetic = Vec::new();
-        for scan in scans.iter().step_by(3) {
-            synthetic.extend(engine.push_sweep(scan.clone()).unwrap());
-        }
-        synthetic.extend(engine.finish().unwrap());
+        let synthetic = upsampled(&scans, 3, kind, true);
         assert_eq!(synthetic.len(), 2 * 3, "{kind:?}: two per interval, three intervals");
         for out in &synthetic {
             assert_eq!(out.kind, OutputKind::Synthetic);
@@ -121,17 +127,7 @@ fn kitti_ring_names_the_beam_of_the_ray_each_synthetic_point_lies_on() {
         let share = right as f64 / truth.len() as f64;
         assert!(share >= 0.98, "{share:.4} of a real scan's points get their own beam");
     }
-    let mut engine = Upsampler::new(UpsamplerConfig {
-        model: ModelConfig { kind: ModelKind::Rigid, settings: ModelSettings::default() },
-        schedule: Schedule::Factor(2),
-        output: OutputConfig { publish_originals: false, fill_edges: false },
-        ..Default::default()
-    });
-    let mut synthetic = Vec::new();
-    for scan in scans.iter().step_by(2) {
-        synthetic.extend(engine.push_sweep(scan.clone()).unwrap());
-    }
-    synthetic.extend(engine.finish().unwrap());
+    let synthetic = upsampled(&scans, 2, ModelKind::Rigid, false);
     assert!(synthetic.len() >= 4, "{} synthetic scans", synthetic.len());
     for out in &synthetic {
         // The withheld real scan at this stamp shows the beams' rays at t: the beam each synthetic point lies on.
