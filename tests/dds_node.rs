@@ -1007,7 +1007,7 @@ fn parameter_client_run(mapping: &str) {
             "--points-out",
             "/points_out",
             "--sweeps",
-            "24",
+            "30",
             "--factor",
             "4",
         ]),
@@ -1058,7 +1058,7 @@ fn parameter_client_run(mapping: &str) {
         if inside == 0 {
             continue; // not filled (the window's edges, or a skipped fit)
         }
-        // The interval being filled when the set arrived may be either.
+        // The interval being filled when the set was answered may be either.
         if w[1] < switch - 300_000_000 {
             before.push(inside);
         } else if w[0] > switch {

@@ -44,6 +44,10 @@ fn seen(p: &[f32; 3]) -> Option<(usize, f32, f32)> {
     Some((sector, z.atan2(horizontal), 1.0 / range))
 }
 
+/// Points nearer than this (m) are left out of the fit: each point's weight in the range term grows as
+/// 1/range², and a return off dust or the housing would outweigh the whole beam.
+pub const MIN_FIT_RANGE: f32 = 1.0;
+
 /// Sums over a beam's points in one sector: count, Σ elevation, Σ u, Σ elevation·u, Σ u² (u = 1 / range).
 type Sums = [f64; 5];
 
@@ -104,7 +108,8 @@ impl BeamModel {
             .fold(
                 || vec![[0.0f64; 5]; slots],
                 |mut sums, (p, &k)| {
-                    if let (Some((sector, elevation, u)), true) = (seen(p), k != u32::MAX) {
+                    let fitted = seen(p).filter(|&(_, _, u)| u <= 1.0 / MIN_FIT_RANGE);
+                    if let (Some((sector, elevation, u)), true) = (fitted, k != u32::MAX) {
                         let (e, u) = (elevation as f64, u as f64);
                         let s = &mut sums[k as usize * SECTORS + sector];
                         for (total, add) in s.iter_mut().zip([1.0, e, u, e * u, u * u]) {

@@ -18,20 +18,18 @@ use crate::model::beams::{BeamModel, BEAM_FIELDS};
 /// it came from, fired over the same interval before (or after) its stamp. Epoch-referenced time fields are
 /// rewritten so that they, too, count from the new stamp.
 pub fn moved_sweep(source: &Cloud, xyz: Vec<[f32; 3]>, stamp: Time) -> Cloud {
-    assert_eq!(xyz.len(), source.len(), "one moved point per source point");
-    let relative = source.relative_times();
-    let range_unit = range_unit(source);
-    let mut out = source.clone();
-    for name in BEAM_FIELDS {
-        let Some(beam) = out.attribute_mut(name).filter(|a| a.count == 1) else { continue };
-        let real: Vec<f64> = (0..source.len()).map(|i| beam.values.get_f64(i)).collect();
-        let Some(model) = BeamModel::fit(&source.xyz, &real) else { continue };
-        for (i, found) in model.beams_of(&xyz).into_iter().enumerate() {
-            // A point that did not move keeps the beam that fired it.
-            if let (Some(b), true) = (found, xyz[i] != source.xyz[i]) {
-                beam.values.set_f64(i, b);
-            }
-        }
+    assemble(source, source, xyz, stamp)
+}
+
+/// The sweep `points` (the source sweep's points, or some of them) re-stamped with its points moved to `xyz`;
+/// `real` is the whole real sweep they came from, whose own points show its beams' rays.
+fn assemble(points: &Cloud, real: &Cloud, xyz: Vec<[f32; 3]>, stamp: Time) -> Cloud {
+    assert_eq!(xyz.len(), points.len(), "one moved point per source point");
+    let relative = points.relative_times();
+    let range_unit = range_unit(points);
+    let mut out = points.clone();
+    if xyz != points.xyz {
+        name_beams(&mut out, real, &xyz);
     }
     out.xyz = xyz;
     out.stamp = stamp;
@@ -47,6 +45,25 @@ pub fn moved_sweep(source: &Cloud, xyz: Vec<[f32; 3]>, stamp: Time) -> Cloud {
         }
     }
     out
+}
+
+/// Sets each beam field of `out` (whose points still lie where they were) to the beam that the real sweep
+/// `real` shows passing through the point's new place in `xyz`; a point that did not move keeps the beam that
+/// fired it.
+fn name_beams(out: &mut Cloud, real: &Cloud, xyz: &[[f32; 3]]) {
+    for name in BEAM_FIELDS {
+        let Some(field) = real.attribute(name).filter(|a| a.count == 1) else { continue };
+        let values: Vec<f64> = (0..real.len()).map(|i| field.values.get_f64(i)).collect();
+        let Some(model) = BeamModel::fit(&real.xyz, &values) else { continue };
+        let found = model.beams_of(xyz);
+        let moved: Vec<bool> = xyz.iter().zip(&out.xyz).map(|(a, b)| a != b).collect();
+        let Some(beam) = out.attribute_mut(name).filter(|a| a.count == 1) else { continue };
+        for (i, b) in found.into_iter().enumerate() {
+            if let (Some(b), true) = (b, moved[i]) {
+                beam.values.set_f64(i, b);
+            }
+        }
+    }
 }
 
 /// The name of the per-point range field drivers publish (Ouster: uint32 millimetres).
@@ -78,7 +95,7 @@ fn range_unit(source: &Cloud) -> Option<f64> {
 /// Like [`moved_sweep`] for a subset of the source's points: point `k` of the output is `source[indices[k]]`
 /// moved to `xyz[k]`.
 pub fn moved_subset(source: &Cloud, indices: &[usize], xyz: Vec<[f32; 3]>, stamp: Time) -> Cloud {
-    moved_sweep(&source.select(indices), xyz, stamp)
+    assemble(&source.select(indices), source, xyz, stamp)
 }
 
 #[cfg(test)]
@@ -141,5 +158,8 @@ mod tests {
         let moved = vec![[4.0 * up.cos(), 0.0, 4.0 * up.sin()], source.xyz[1]];
         let out = moved_sweep(&source, moved, Time::new(1, 0));
         assert_eq!(out.attribute("ring").unwrap().values, Column::U16(vec![1, 1]));
+        // A subset (a rendered sweep keeps some rays) still sees every beam of the real sweep.
+        let out = moved_subset(&source, &[0], vec![[4.0 * up.cos(), 0.0, 4.0 * up.sin()]], Time::new(1, 0));
+        assert_eq!(out.attribute("ring").unwrap().values, Column::U16(vec![1]));
     }
 }

@@ -9,6 +9,7 @@
 //! logged and left unanswered.
 
 use std::sync::Arc;
+use std::time::Duration;
 
 use futures::StreamExt;
 use ros2_client::parameters::raw;
@@ -20,6 +21,7 @@ use ros2_client::rcl_interfaces::{
 };
 use ros2_client::{Name, Node, Parameter, ParameterValue, ServiceMapping, ServiceTypeName};
 
+use super::logger::RateLimited;
 use super::parameters::ParamSpec;
 use super::service_mapping::{decode_request, encode_reply, RawPayload};
 use crate::pipeline::Allowed;
@@ -106,6 +108,8 @@ macro_rules! serve {
     ($server:expr, |$req:ident: $ty:ty| $answer:expr) => {{
         let server = $server;
         tokio::spawn(async move {
+            // A peer may send any bytes, as fast as it likes: one line per 5 s at most.
+            let mut limit = RateLimited::new(Duration::from_secs(5));
             let stream = server.receive_request_stream();
             futures::pin_mut!(stream);
             while let Some(item) = stream.next().await {
@@ -114,7 +118,9 @@ macro_rules! serve {
                         let (mapping, $req) = match decode_request::<$ty>(&payload) {
                             Ok(decoded) => decoded,
                             Err(e) => {
-                                tracing::warn!("parameter service request: {e}");
+                                if let Some(line) = limit.check(&format!("parameter service request refused: {e}")) {
+                                    tracing::warn!("{line}");
+                                }
                                 continue;
                             }
                         };

@@ -11,9 +11,9 @@
 //! Both arrive on the same topics (`rq/<node>/<service>Request`, `rr/<node>/<service>Reply`), so one server
 //! takes the raw payload ([`RawPayload`]) and decides per request: the payload is an enhanced request when it
 //! decodes as the request type exactly (every byte used, up to CDR's trailing padding), a Cyclone request when
-//! it does not but the bytes after a 16-byte header do. A Cyclone payload cannot pass as an enhanced one by
-//! chance: its first four bytes (the low half of the client's 64-bit writer handle) would have to be a small
-//! element count that the rest of the payload then fills exactly. The reply goes out in the request's mapping;
+//! it does not but the bytes after a 16-byte header do. A Cyclone payload passes for an enhanced one only by
+//! a chance of the order of 2⁻⁶⁰: its first four bytes (the low half of the client's 64-bit writer handle)
+//! would have to be a small element count that the rest of the payload then fills exactly. The reply goes out in the request's mapping;
 //! the RTPS-level identity is set either way, which a Cyclone client ignores. Payloads are read as
 //! little-endian CDR, as middlewares write them on x86 and ARM hosts.
 
@@ -105,7 +105,8 @@ pub fn decode_request<T: DeserializeOwned>(payload: &RawPayload) -> Result<(Mapp
 
 /// The reply `response` in `mapping`.
 pub fn encode_reply<T: Serialize>(mapping: Mapping, response: &T) -> RawPayload {
-    // Serialising a ROS message into a Vec cannot fail: every type here is sized and serde-derived.
+    // Serialising into a Vec cannot fail: the writer never errs and every sequence of these serde-derived
+    // messages has a known length.
     let body = to_vec::<T, LittleEndian>(response).expect("a reply serialises");
     match mapping {
         Mapping::Enhanced => RawPayload(body),

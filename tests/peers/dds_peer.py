@@ -591,56 +591,70 @@ def params(args):
     guid = int.from_bytes(os.urandom(8), 'little')   # rmw_cyclonedds: the request writer's 64-bit handle
     seq = [0]
     foreign = [0]   # replies that did not echo our request's header
+    one_call = threading.Lock()
 
     def call(name, **members):
-        req_t, writer, reader = services[name]
-        seq[0] += 1
-        header = {'guid': guid, 'seq': seq[0]} if cyclone else {}
-        writer.write(req_t(**header, **members))
-        end = time.monotonic() + 5
-        while time.monotonic() < end:
-            for sample in reader.take(N=10):
-                if not sample.sample_info.valid_data:
-                    continue
-                if cyclone and (sample.guid, sample.seq) != (guid, seq[0]):
-                    foreign[0] += 1
-                    continue
-                return sample
-            time.sleep(0.01)
-        return None
+        with one_call:
+            req_t, writer, reader = services[name]
+            seq[0] += 1
+            header = {'guid': guid, 'seq': seq[0]} if cyclone else {}
+            writer.write(req_t(**header, **members))
+            end = time.monotonic() + 5
+            while time.monotonic() < end:
+                for sample in reader.take(N=10):
+                    if not sample.sample_info.valid_data:
+                        continue
+                    if cyclone and (sample.guid, sample.seq) != (guid, seq[0]):
+                        foreign[0] += 1
+                        continue
+                    return sample
+                time.sleep(0.01)
+            return None
 
-    replies = {}
+    replies, switch_ns = {}, [None]
 
     def record(key, reply, convert):
         replies[key] = None if reply is None else convert(reply)
 
-    sweeps, switch_ns = [], None
+    def values(r):
+        return [value_json(v) for v in r.values]
+
+    def results(r):
+        return [{'successful': x.successful, 'reason': x.reason} for x in r.results]
+
+    def first_calls():
+        record('list', call('list_parameters', prefixes=[], depth=0), lambda r: list(r.result.names))
+        record('get', call('get_parameters', names=['upsample_factor', 'model']), values)
+        record('describe', call('describe_parameters', names=['upsample_factor', 'model']),
+               lambda r: [{'name': d.name, 'type': d.type, 'description': d.description, 'read_only': d.read_only,
+                           'integer_range': [[x.from_value, x.to_value, x.step] for x in d.integer_range]}
+                          for d in r.descriptors])
+
+    def set_calls():
+        record('set', call('set_parameters', parameters=[
+            Parameter(name='upsample_factor', value=param_value(2, i=args.factor))]), results)
+        switch_ns[0] = now_ns()   # the new factor applies to the windows completed from here on
+        record('set_bad', call('set_parameters', parameters=[
+            Parameter(name='upsample_factor', value=param_value(2, i=0))]), results)
+        record('get_after', call('get_parameters', names=['upsample_factor']), values)
+
+    # The calls run beside the clouds, which keep their 10 Hz (a late cloud would break the node's window).
+    callers = []
+    sweeps = []
     for i in range(args.sweeps):
         stamp = now_ns()
         clouds_w.write(xyzi_cloud(stamp, 'lidar', 2000, 0.05 * i))
         sweeps.append(stamp)
-        if i == 2:
-            record('list', call('list_parameters', prefixes=[], depth=0), lambda r: list(r.result.names))
-            record('get', call('get_parameters', names=['upsample_factor', 'model']),
-                   lambda r: [value_json(v) for v in r.values])
-            record('describe', call('describe_parameters', names=['upsample_factor', 'model']),
-                   lambda r: [{'name': d.name, 'type': d.type, 'description': d.description,
-                               'read_only': d.read_only,
-                               'integer_range': [[x.from_value, x.to_value, x.step] for x in d.integer_range]}
-                              for d in r.descriptors])
-        if i == args.sweeps // 2:
-            results = lambda r: [{'successful': x.successful, 'reason': x.reason} for x in r.results]
-            record('set', call('set_parameters', parameters=[
-                Parameter(name='upsample_factor', value=param_value(2, i=args.factor))]), results)
-            switch_ns = stamp
-            record('set_bad', call('set_parameters', parameters=[
-                Parameter(name='upsample_factor', value=param_value(2, i=0))]), results)
-            record('get_after', call('get_parameters', names=['upsample_factor']),
-                   lambda r: [value_json(v) for v in r.values])
+        for at, calls in ((2, first_calls), (args.sweeps // 2, set_calls)):
+            if i == at:
+                callers.append(threading.Thread(target=calls))
+                callers[-1].start()
         time.sleep(max(0.0, stamp / 1e9 + 0.1 - time.time()))
+    for caller in callers:
+        caller.join()
     time.sleep(args.tail)
     result = rec.finish()
-    result.update(replies=replies, sweeps=sweeps, switch_ns=switch_ns, foreign_replies=foreign[0])
+    result.update(replies=replies, sweeps=sweeps, switch_ns=switch_ns[0], foreign_replies=foreign[0])
     print(json.dumps(result), flush=True)
 
 
@@ -669,7 +683,7 @@ def main():
     pa.add_argument('--node', required=True)
     pa.add_argument('--points-in', required=True)
     pa.add_argument('--points-out', required=True)
-    pa.add_argument('--sweeps', type=int, default=24)
+    pa.add_argument('--sweeps', type=int, default=30)
     pa.add_argument('--factor', type=int, default=4, help='upsample_factor set halfway')
     pa.add_argument('--tail', type=float, default=2.0)
     args = ap.parse_args()
