@@ -1,15 +1,17 @@
 //! Fields that follow from geometry stay true in synthetic sweeps: the Ouster bag upsampled ×3 by the engine
 //! (every third scan in), and every synthetic point's `range` (uint32 mm) is its distance from the sensor, as in
 //! the real scans; the KITTI-360 bag upsampled ×2 with each scan's real beams as a `ring` field, and every
-//! synthetic point's `ring` names the beam of the ray it lies on, as the withheld real scan shows the rays.
+//! synthetic point's `ring` names the beam of the ray it lies on, as the withheld real scan shows the rays; and the
+//! same on the simulator's drive, whose beams' elevations are known exactly.
 
 mod common;
 
 use lidar_upsampler::bag::BagReader;
-use lidar_upsampler::cloud::{decode, Attribute, Cloud, Column};
+use lidar_upsampler::cloud::{decode, Attribute, Cloud, Column, Time};
 use lidar_upsampler::model::beams::BeamModel;
 use lidar_upsampler::model::{ModelKind, ModelSettings};
 use lidar_upsampler::pipeline::{ModelConfig, Output, OutputConfig, OutputKind, Schedule, Upsampler, UpsamplerConfig};
+use lidar_upsampler::sim::{SceneConfig, SensorConfig, Simulator};
 
 /// The largest |range − 1000·‖xyz‖| (mm) over a sweep's points.
 fn worst_range_error_mm(cloud: &Cloud) -> f64 {
@@ -25,8 +27,13 @@ fn worst_range_error_mm(cloud: &Cloud) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The engine's synthetic sweeps (no originals) from every `factor`-th scan, upsampled ×`factor` by `kind`.
-fn upsampled(scans: &[Cloud], factor: u32, kind: ModelKind, fill_edges: bool) -> Vec<Output> {
+/// The engine's synthetic sweeps (no originals) from the scans `inputs`, upsampled ×`factor` by `kind`.
+fn upsampled<'a>(
+    inputs: impl IntoIterator<Item = &'a Cloud>,
+    factor: u32,
+    kind: ModelKind,
+    fill_edges: bool,
+) -> Vec<Output> {
     let mut engine = Upsampler::new(UpsamplerConfig {
         model: ModelConfig { kind, settings: ModelSettings::default() },
         schedule: Schedule::Factor(factor),
@@ -34,7 +41,7 @@ fn upsampled(scans: &[Cloud], factor: u32, kind: ModelKind, fill_edges: bool) ->
         ..Default::default()
     });
     let mut synthetic = Vec::new();
-    for scan in scans.iter().step_by(factor as usize) {
+    for scan in inputs {
         synthetic.extend(engine.push_sweep(scan.clone()).unwrap());
     }
     synthetic.extend(engine.finish().unwrap());
@@ -53,7 +60,7 @@ fn ouster_range_equals_the_point_norm_in_synthetic_sweeps() {
         assert!(worst_range_error_mm(scan) <= 1.0, "a real scan's range is its norm in mm");
     }
     for kind in [ModelKind::Rigid, ModelKind::Nearest] {
-        let synthetic = upsampled(&scans, 3, kind, true);
+        let synthetic = upsampled(scans.iter().step_by(3), 3, kind, true);
         assert_eq!(synthetic.len(), 2 * 3, "{kind:?}: two per interval, three intervals");
         for out in &synthetic {
             assert_eq!(out.kind, OutputKind::Synthetic);
@@ -127,7 +134,7 @@ fn kitti_ring_names_the_beam_of_the_ray_each_synthetic_point_lies_on() {
         let share = right as f64 / truth.len() as f64;
         assert!(share >= 0.98, "{share:.4} of a real scan's points get their own beam");
     }
-    let synthetic = upsampled(&scans, 2, ModelKind::Rigid, false);
+    let synthetic = upsampled(scans.iter().step_by(2), 2, ModelKind::Rigid, false);
     assert!(synthetic.len() >= 4, "{} synthetic scans", synthetic.len());
     for out in &synthetic {
         // The withheld real scan at this stamp shows the beams' rays at t: the beam each synthetic point lies on.
@@ -142,5 +149,44 @@ fn kitti_ring_names_the_beam_of_the_ray_each_synthetic_point_lies_on() {
         let (named, carried) = (share(&ring), share(&laser));
         eprintln!("{:?}: ring names the beam for {named:.4}, the carried beam {carried:.4}", out.cloud.stamp);
         assert!(named >= 0.95 && carried < 0.9, "ring names the beam for {named:.4}, the carried one {carried:.4}");
+    }
+}
+
+/// The simulator knows each beam's elevation exactly (its rays start at the sensor's origin), so the beam a
+/// synthetic point lies on is the one whose elevation is nearest the point's.
+#[test]
+fn simulated_ring_is_the_beam_nearest_in_elevation() {
+    let sensor = SensorConfig::default();
+    let simulator = Simulator::new(&SceneConfig { vehicles: 6, ..SceneConfig::default() }, sensor.clone());
+    let scans: Vec<Cloud> = (0..10)
+        .map(|k| {
+            let scan = simulator.render_sweep(Time::from_secs_f64(1.0 + 0.1 * k as f64));
+            let mut attributes = scan.attributes.clone();
+            attributes.push(Attribute::new("laser", 1, scan.attribute("ring").unwrap().values.clone()));
+            Cloud::from_columns(
+                scan.frame_id.clone(),
+                scan.stamp,
+                scan.xyz.clone(),
+                attributes,
+                scan.point_time.clone(),
+            )
+        })
+        .collect();
+    // Every scan in, ×3: two synthetic scans per interval.
+    let synthetic = upsampled(&scans, 3, ModelKind::Rigid, true);
+    assert_eq!(synthetic.len(), 2 * 9);
+    let nearest_beam = |p: &[f32; 3]| {
+        let elevation = (p[2] as f64).atan2((p[0] as f64).hypot(p[1] as f64)).to_degrees();
+        let off = |b: &usize| (sensor.elevations_deg[*b] - elevation).abs();
+        (0..sensor.elevations_deg.len()).min_by(|a, b| off(a).total_cmp(&off(b))).unwrap() as u16
+    };
+    for out in &synthetic {
+        let field = |name: &str| out.cloud.attribute(name).unwrap().values.clone();
+        let (Column::U16(ring), Column::U16(laser)) = (field("ring"), field("laser")) else { panic!("u16 fields") };
+        let on: Vec<u16> = out.cloud.xyz.iter().map(nearest_beam).collect();
+        let share = |names: &[u16]| names.iter().zip(&on).filter(|(a, b)| a == b).count() as f64 / on.len() as f64;
+        let (named, carried) = (share(&ring), share(&laser));
+        eprintln!("{:?}: ring names the beam for {named:.5}, the carried beam {carried:.5}", out.cloud.stamp);
+        assert!(named >= 0.999 && named > carried, "ring names the beam for {named:.5}, the carried one {carried:.5}");
     }
 }
