@@ -87,6 +87,10 @@
               enabled: true
               # Ground grid cell (m); each cell's plane is fitted over its 3 × 3 block.
               cell: 0.5
+            # Last, the objects that moved, one horizontal shift each (src/model/object_motion.rs).
+            objects:
+              # Move whole objects.
+              enabled: true
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # Several LiDARs in one node: their input topics, e.g. [/lidar/front/points, /lidar/rear/points]. Each has

@@ -2,8 +2,9 @@
 #
 # NeuroGauss4D-PCI inside one 10 Hz sweep period on 2 CPU cores: ego-motion first, then a small network (W = 32, 16 Gaussians) fitted
 # on 1024 points per sweep, 3 iterations per window from the previous window's network (warm start: three of the
-# four sweeps are shared), predicted at full resolution with one evaluation per 0.6 m voxel and blended. The newest interval
-# is filled (no extra sweep of latency) and the real sweeps are republished so the output is one uniform stream.
+# four sweeps are shared), predicted at full resolution with one evaluation per 0.6 m voxel and blended; the objects
+# that moved are then moved as wholes (src/model/object_motion.rs). The newest interval is filled (no extra sweep of
+# latency) and the real sweeps are republished so the output is one uniform stream.
 # Measured with `lidar_upsampler bench --bag ../shared/data/pandaset-002 --topic /pandar64/points --config
 # config/realtime.yaml` (README, "Real time"). `lidar_upsampler node --ros-args --params-file config/realtime.yaml`.
 /**:
@@ -155,6 +156,24 @@
               min_incidence: 0.1
               # Farthest (m) a re-cast point may land from where ego-motion put it.
               max_shift: 2.0
+            # Last, the objects that moved, one horizontal shift each (src/model/object_motion.rs). Replay ×2
+            # (CD / F / CD above ground): PandaSet 0.0745 / 0.902 / 0.0758 → 0.0701 / 0.913 / 0.0678, KITTI-360
+            # 0.0557 / 0.852 / 0.0596 → 0.0558 / 0.852 / 0.0598; demo 0.0326 / 0.1231 (rigid's) → 0.0316 / 0.1188.
+            objects:
+              # Move whole objects.
+              enabled: true
+              # Voxel edge (m) objects are grouped in (touching voxels above the ground are one object).
+              voxel: 0.5
+              # A voxel farther than this (m) from the other sweep changed (its object is registered).
+              changed: 0.3
+              # Widest horizontal extent (m) of an object; wider groups are structure.
+              max_extent: 12.0
+              # Shortest shift (m) between the two sweeps that is applied.
+              min_shift: 0.1
+              # Longest shift (m) between the two sweeps.
+              max_shift: 5.0
+              # Keep a shift when it brings the object's mean squared distance to this share.
+              accept_ratio: 0.6
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # Several LiDARs in one node: their input topics, e.g. [/lidar/front/points, /lidar/rear/points]. Each has

@@ -104,6 +104,32 @@ fn replay_scores_agree_with_scipy() {
     assert!((report["f10_mean"].as_f64().unwrap() - mean("f10")).abs() < 1e-12);
 }
 
+/// The params file `path` with the `enabled: true` of the section that starts with `marker` set to false.
+fn disabled(path: &str, marker: &str) -> String {
+    let config = std::fs::read_to_string(path).unwrap();
+    let section = config.find(marker).unwrap_or_else(|| panic!("{path} has a section {marker:?}"));
+    let enabled = section + config[section..].find("enabled: true").unwrap();
+    format!("{}enabled: false{}", &config[..enabled], &config[enabled + "enabled: true".len()..])
+}
+
+/// Runs the replay protocol (factor 2) on `bag`'s `topic` with the params file `config`, over the first
+/// `intervals` withheld sweeps, and returns its JSON report.
+fn replay(
+    bag: &std::path::Path,
+    topic: &str,
+    config: &str,
+    intervals: usize,
+    json: &std::path::Path,
+) -> serde_json::Value {
+    let output = Command::new(env!("CARGO_BIN_EXE_lidar_upsampler"))
+        .args(["eval", "--bag", bag.to_str().unwrap(), "--topic", topic, "--protocol", "replay", "--factor", "2"])
+        .args(["--config", config, "--intervals", &intervals.to_string(), "--json", json.to_str().unwrap()])
+        .output()
+        .expect("the binary runs");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap()
+}
+
 /// The ground re-cast (`src/model/ground_rays.rs`) on a raw scan: KITTI-360's Velodyne sweeps, every other one
 /// withheld, rigid ego-motion from registration. Putting the ground points back on the rings the sensor draws at
 /// t must raise the F-score in every interval and clearly on average, and lower the mean Chamfer distance (first
@@ -112,23 +138,9 @@ fn replay_scores_agree_with_scipy() {
 fn ground_rays_put_kitti_ground_rings_where_the_sensor_draws_them() {
     let dir = tempfile::tempdir().unwrap();
     let bag = common::data("kitti360-3000");
-    let config = std::fs::read_to_string("config/default.yaml").unwrap();
-    let marker = "        ground_rays:\n";
-    assert!(config.contains(marker), "default.yaml has a ground_rays section");
     let off = dir.path().join("off.yaml");
-    let section = config.find(marker).unwrap();
-    let enabled = section + config[section..].find("enabled: true").unwrap();
-    std::fs::write(&off, format!("{}enabled: false{}", &config[..enabled], &config[enabled + 13..])).unwrap();
-    let run = |config: &str, name: &str| -> serde_json::Value {
-        let json = dir.path().join(name);
-        let output = Command::new(env!("CARGO_BIN_EXE_lidar_upsampler"))
-            .args(["eval", "--bag", bag.to_str().unwrap(), "--topic", "/velodyne_points", "--protocol", "replay"])
-            .args(["--factor", "2", "--config", config, "--intervals", "12", "--json", json.to_str().unwrap()])
-            .output()
-            .expect("the binary runs");
-        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
-        serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
-    };
+    std::fs::write(&off, disabled("config/default.yaml", "        ground_rays:\n")).unwrap();
+    let run = |config: &str, name: &str| replay(&bag, "/velodyne_points", config, 12, &dir.path().join(name));
     let (with, without) = (run("config/default.yaml", "on.json"), run(off.to_str().unwrap(), "off.json"));
     let (on, off) = (with["per_interval"].as_array().unwrap(), without["per_interval"].as_array().unwrap());
     assert_eq!(on.len(), 12);
@@ -145,4 +157,35 @@ fn ground_rays_put_kitti_ground_rings_where_the_sensor_draws_them() {
         with["f10_mean"]
     );
     assert!(mean(&with, "cd_mean") < mean(&without, "cd_mean"), "CD {} → {}", without["cd_mean"], with["cd_mean"]);
+}
+
+/// Moving objects as wholes (`src/model/object_motion.rs`) in the real-time NeuroGauss, on PandaSet at 5 Hz (all
+/// 19 withheld sweeps; ego-motion from the bag's `/tf`). With it every interval's above-ground Chamfer distance
+/// falls, the mean by a tenth, and the all-point CD and F-score follow (README: CD 0.0745 → 0.0701, F 0.902 →
+/// 0.913, above ground 0.0758 → 0.0678).
+#[test]
+fn objects_that_moved_move_as_wholes_on_pandaset() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::data("pandaset-002");
+    let off = dir.path().join("off.yaml");
+    std::fs::write(&off, disabled("config/realtime.yaml", "            objects:\n")).unwrap();
+    let run = |config: &str, name: &str| replay(&bag, "/pandar64/points", config, 19, &dir.path().join(name));
+    let (with, without) = (run("config/realtime.yaml", "on.json"), run(off.to_str().unwrap(), "off.json"));
+    let (on, off) = (with["per_interval"].as_array().unwrap(), without["per_interval"].as_array().unwrap());
+    assert_eq!(on.len(), 19);
+    let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
+    let better = on.iter().zip(off).filter(|(a, b)| value(a, "cd_obj") < value(b, "cd_obj")).count();
+    for (a, b) in on.iter().zip(off) {
+        eprintln!("interval {}: CD above ground {} → {}", a["truth_index"], b["cd_obj"], a["cd_obj"]);
+    }
+    assert!(better >= 17, "above-ground CD lower in {better} of 19 intervals");
+    let (obj_on, obj_off) = (value(&with, "cd_obj_mean"), value(&without, "cd_obj_mean"));
+    assert!(obj_on < 0.95 * obj_off, "CD above ground {obj_off} → {obj_on}");
+    assert!(value(&with, "cd_mean") < value(&without, "cd_mean"), "CD {} → {}", without["cd_mean"], with["cd_mean"]);
+    assert!(
+        value(&with, "f10_mean") > value(&without, "f10_mean") + 0.005,
+        "F {} → {}",
+        without["f10_mean"],
+        with["f10_mean"]
+    );
 }

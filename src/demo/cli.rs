@@ -3,8 +3,8 @@
 
 use std::path::PathBuf;
 
-use super::{run_demo, DemoFiles, DemoOptions, DEFAULT_MODEL};
-use crate::model::{ModelKind, ModelSettings};
+use super::{realtime_settings, run_demo, DemoFiles, DemoOptions, DEFAULT_MODEL};
+use crate::model::ModelKind;
 use crate::params_file::{read_params_file, DEFAULT_NODE_FQN};
 use crate::pipeline::UpsamplerConfig;
 
@@ -23,7 +23,8 @@ pub struct DemoArgs {
     /// Upsampling factor (3 triples the rate).
     #[arg(long, default_value_t = 3)]
     pub factor: u32,
-    /// Model settings from a ROS 2 params file (its `model_settings`; the rest is ignored).
+    /// Model settings from a ROS 2 params file (its `model_settings`; the rest is ignored). Default: the built-in
+    /// `config/realtime.yaml`.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// EMD on a random subsample of this many points of each sweep.
@@ -42,7 +43,7 @@ impl DemoArgs {
                 let params = read_params_file(path, DEFAULT_NODE_FQN)?;
                 UpsamplerConfig::from_parameters(&UpsamplerConfig::default(), &params)?.model.settings
             }
-            None => ModelSettings::default(),
+            None => realtime_settings()?,
         };
         let mut options = DemoOptions {
             out: self.out.clone(),

@@ -15,7 +15,7 @@ mod summary;
 pub use bev::{bev_size, render_bev, BevScene};
 pub use raster::Canvas;
 pub use recording::{sensor_tf, write_recording, INPUT_TOPIC, OUTPUT_TOPIC, TRUTH_TOPIC, WORLD_FRAME};
-pub use run_demo::{run_demo, DemoFiles, DemoOptions, BASELINES, DEFAULT_MODEL};
+pub use run_demo::{realtime_settings, run_demo, DemoFiles, DemoOptions, BASELINES, DEFAULT_MODEL, REALTIME_PARAMS};
 pub use runs::{engine_config, run_engine, ModelRun};
 pub use scenario::{Scenario, ScenarioConfig, FIRST_STAMP_S};
 pub use scoring::{point_errors, score_all, score_sweep, ScoringConfig, SweepScore};

@@ -19,8 +19,17 @@ use crate::cloud::{Cloud, Time};
 use crate::metrics::FrameScore;
 use crate::model::{ModelKind, ModelSettings};
 
-/// The model the demo shows when none is asked for: the best one available.
-pub const DEFAULT_MODEL: ModelKind = ModelKind::Rigid;
+/// The model the demo shows when none is asked for: NeuroGauss4D-PCI as it runs live ([`realtime_settings`]).
+pub const DEFAULT_MODEL: ModelKind = ModelKind::Neurogauss;
+
+/// `config/realtime.yaml`, built in: the demo's model settings when no params file is given.
+pub const REALTIME_PARAMS: &str = include_str!("../../config/realtime.yaml");
+
+/// The model settings of [`REALTIME_PARAMS`] (a test keeps the built-in file valid).
+pub fn realtime_settings() -> anyhow::Result<ModelSettings> {
+    let params = crate::params_file::parse_params_yaml(REALTIME_PARAMS, crate::params_file::DEFAULT_NODE_FQN)?;
+    Ok(crate::pipeline::UpsamplerConfig::from_parameters(&Default::default(), &params)?.model.settings)
+}
 
 /// The baselines every demo run scores next to the chosen model.
 pub const BASELINES: [ModelKind; 2] = [ModelKind::Nearest, ModelKind::Rigid];
@@ -39,11 +48,13 @@ pub struct DemoOptions {
 }
 
 impl Default for DemoOptions {
+    /// The default model with the built-in real-time settings (the library defaults, should the built-in file
+    /// ever fail to parse: a test forbids that).
     fn default() -> Self {
         Self {
             out: PathBuf::from("demo_out"),
             model: DEFAULT_MODEL,
-            settings: ModelSettings::default(),
+            settings: realtime_settings().unwrap_or_default(),
             factor: 3,
             scenario: ScenarioConfig::default(),
             scoring: ScoringConfig::default(),

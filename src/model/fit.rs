@@ -33,8 +33,15 @@
 //! at t by the interpolated pose. A residual shorter than `ego_motion.residual_gate` (m) is sensor noise and
 //! fitting noise on a static surface: it is zeroed, so such a point stays exactly where ego-motion puts it.
 //!
-//! The real-time config keeps `nearest`: blending costs a second full-resolution prediction and a k-d tree, the
-//! trajectory three of each.
+//! Moving objects (`ego_motion.objects`, the last step of an ego-motion `blended` sweep): the nearer sweep's
+//! objects that moved are registered onto the other sweep as wholes, one horizontal shift each, and moved by the
+//! other sweep's time share of it ([`crate::model::object_motion`]; found once per sweep pair and window).
+//! Replay ×2, `config/realtime.yaml`: PandaSet CD 0.0745 → 0.0701, F 0.902 → 0.913, above the ground 0.0758 →
+//! 0.0678; KITTI-360 unchanged (0.0557 → 0.0558).
+//!
+//! The real-time config uses `blended` with ego-motion first, which needs no second prediction (the other sweep is
+//! blended towards as registered, through its own k-d tree); without ego-motion blending costs a second
+//! full-resolution prediction and a k-d tree, the trajectory three of each.
 
 use std::time::Instant;
 
@@ -48,6 +55,7 @@ use super::flow::FlowNetwork;
 use super::ground_rays::{recast_ground, GroundRaysConfig};
 use super::losses::{LossConfig, WindowLosses};
 use super::moving_points::{moving_points, MovingPointsConfig};
+use super::object_motion::{moved_objects, MovedObject, ObjectMotionConfig, OtherSweep};
 use super::output::moved_sweep;
 use super::shared_flow::shared_flow;
 use super::trajectory::{snap, Snap, Trajectories};
@@ -85,6 +93,8 @@ pub struct EgoMotionConfig {
     pub moving_points: MovingPointsConfig,
     /// Re-cast the ground points of a `blended` sweep along their rays ([`crate::model::ground_rays`]).
     pub ground_rays: GroundRaysConfig,
+    /// Move the objects that moved as wholes, one shift each ([`crate::model::object_motion`]).
+    pub objects: ObjectMotionConfig,
 }
 
 impl Default for EgoMotionConfig {
@@ -95,6 +105,7 @@ impl Default for EgoMotionConfig {
             icp: IcpConfig::default(),
             moving_points: Default::default(),
             ground_rays: Default::default(),
+            objects: Default::default(),
         }
     }
 }
@@ -251,6 +262,27 @@ struct Fitted<N> {
     times: WindowTimes,
     /// The middle frames' points followed through the window (the `trajectory` assembly), built on first use.
     trajectories: [Option<Trajectories>; 2],
+    /// Per (nearer, other) sweep pair, the nearer sweep's objects that moved, in its own frame; found on first use.
+    objects: Vec<((usize, usize), Vec<MovedObject>)>,
+}
+
+impl<N> Fitted<N> {
+    /// The objects of sweep `nearer` that moved on the way to sweep `other`, in `nearer`'s own frame.
+    fn objects_between(&mut self, nearer: usize, other: usize, config: &ObjectMotionConfig) -> &[MovedObject] {
+        let slot = match self.objects.iter().position(|(pair, _)| *pair == (nearer, other)) {
+            Some(slot) => slot,
+            None => {
+                let other_to_near = self.poses[nearer].inverse() * self.poses[other];
+                let points = &self.sweeps[other].xyz;
+                let tree = self.trees[other].get_or_insert_with(|| crate::cloud::NearestNeighbors::new(points));
+                let found =
+                    moved_objects(&self.sweeps[nearer].xyz, &OtherSweep::new(points, tree, other_to_near), config);
+                self.objects.push(((nearer, other), found));
+                self.objects.len() - 1
+            }
+        };
+        &self.objects[slot].1
+    }
 }
 
 /// A learned model as a [`SceneModel`]: a fresh network per window (from `make`), fitted by [`fit_network`].
@@ -410,6 +442,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             trees: Default::default(),
             times,
             trajectories: [None, None],
+            objects: Vec::new(),
         });
         Ok(report)
     }
@@ -447,10 +480,27 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                     let raw = &fitted.sweeps[other].xyz;
                     let tree = fitted.trees[other].get_or_insert_with(|| crate::cloud::NearestNeighbors::new(raw));
                     near.xyz = blend_towards_registered(&near.xyz, tree, raw, &other_to_sensor, weight as f32, radius);
-                    // Last, the ground along the nearer sweep's own rays.
+                    // Then the ground along the nearer sweep's own rays.
                     let ground = &self.config.ego_motion.ground_rays;
                     if ground.enabled {
                         recast_ground(&mut near.xyz, &fitted.sweeps[nearer].xyz, raw, &other_to_sensor, ground);
+                    }
+                    // Last, the objects that moved, each by its share of its own shift.
+                    let objects = &self.config.ego_motion.objects;
+                    if objects.enabled {
+                        let near_to_sensor = to_sensor * fitted.poses[nearer];
+                        let moved = fitted.objects_between(nearer, other, objects).to_vec();
+                        let raw = &fitted.sweeps[nearer].xyz;
+                        for object in moved {
+                            let shift = object.shift.map(|v| weight as f32 * v);
+                            for &i in &object.points {
+                                let p = raw[i as usize];
+                                near.xyz[i as usize] = transform_point(
+                                    &near_to_sensor,
+                                    &[p[0] + shift[0], p[1] + shift[1], p[2] + shift[2]],
+                                );
+                            }
+                        }
                     }
                 } else if weight > 0.0 {
                     // Without ego-motion the sweeps share the frame the network warps in.

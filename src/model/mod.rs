@@ -15,6 +15,7 @@ pub mod losses;
 pub mod moving_points;
 pub mod neuralpci;
 pub mod neurogauss;
+pub mod object_motion;
 pub mod output;
 pub mod render;
 pub mod settings;

@@ -86,7 +86,9 @@ fn ego_motion(prefix: &str, c: &EgoMotionConfig) -> Checked {
     icp(&format!("{prefix}.icp"), &c.icp)?;
     moving_points(&format!("{prefix}.moving_points"), &c.moving_points)?;
     let ground = format!("{prefix}.ground_rays");
-    named(&ground, c.ground_rays.validate(&ground))
+    named(&ground, c.ground_rays.validate(&ground))?;
+    let objects = format!("{prefix}.objects");
+    named(&objects, c.objects.validate(&objects))
 }
 
 fn fit(prefix: &str, c: &FitConfig) -> Checked {

@@ -1,0 +1,483 @@
+//! Moving objects: the residual that ego-motion leaves, one horizontal shift per object.
+//!
+//! After ego-motion compensation the static world lies on itself from one sweep to the next; what does not is
+//! a vehicle, a cyclist, a person. Their points are moved here as whole objects:
+//! 1. The nearer sweep's points between [`MIN_RANGE`] and [`MAX_RANGE`] and more than [`GROUND_BAND`] above the
+//!    lowest point of their 1 m ground cell's 3 × 3 block are grouped into objects: voxels of
+//!    [`ObjectMotionConfig::voxel`] that touch (26-connected). Groups wider than
+//!    [`ObjectMotionConfig::max_extent`] are structure (walls, hedges), not objects.
+//! 2. An object is a candidate when one of its voxels lies farther than [`ObjectMotionConfig::changed`] (or
+//!    [`RANGE_SHARE`] of its range: the far field's rings are sparse) from every point of the other sweep.
+//! 3. A candidate is registered onto the other sweep (its own k-d tree, queried through the registered pose):
+//!    a horizontal shift, point to plane on the steep surfaces' horizontal normals, over a shrinking
+//!    correspondence radius ([`RADII`]). Point to point would not do: a car's side fixes no shift along itself,
+//!    and its ring samples pull the shift back to where they were; the front and back fix it. Roofs, bonnets and
+//!    the ground have steep-less normals and are left out of the fit.
+//! 4. The shift is kept when it is at least [`ObjectMotionConfig::min_shift`], at most
+//!    [`ObjectMotionConfig::max_shift`], and brings the object's mean squared distance to the other sweep
+//!    (truncated at the last radius) to at most [`ObjectMotionConfig::accept_ratio`] of what it was. A parked
+//!    car or a pole whose ring pattern changed finds no shift that does; a car that drove on does.
+//! 5. The object's points move by the other sweep's time share of the shift: constant velocity across the
+//!    interval, as the blend assumes for every other point.
+//!
+//! This is how the learned models' residual is represented for moving objects (`fit.ego_motion.objects`): fitted
+//! in the few milliseconds a live window has, on 1024 points, the network's per-point residual is mostly noise,
+//! and on a car sliding along its own side the nearest-neighbour losses it is fitted with see little motion. An
+//! object's points share one motion, and registering the object as a whole uses all of their evidence at once.
+//! The network's residual still moves the moving points that belong to no registered object.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use nalgebra::Isometry3;
+
+use crate::cloud::voxel_key::{voxel_key, voxel_map, VoxelMap};
+use crate::cloud::NearestNeighbors;
+use crate::model::baselines::transform_point;
+
+/// Ground grid cell (m): a point within [`GROUND_BAND`] of the lowest point of its cell's 3 × 3 block is ground.
+pub const GROUND_CELL: f32 = 1.0;
+/// Height (m) above the local lowest point that is still ground.
+pub const GROUND_BAND: f32 = 0.3;
+/// Returns nearer than this (m) are the ego vehicle's own body or noise.
+pub const MIN_RANGE: f32 = 2.0;
+/// Returns farther than this (m) are too sparse to group.
+pub const MAX_RANGE: f32 = 60.0;
+/// A voxel changed when it is farther from the other sweep than this share of its range (and than `changed`).
+pub const RANGE_SHARE: f32 = 0.02;
+/// Fewest points of an object worth registering.
+pub const MIN_OBJECT_POINTS: usize = 20;
+/// Points of an object used to register it (an even stride through them).
+pub const SAMPLE_POINTS: usize = 256;
+/// Correspondence radii (m) of the registration's iterations, widest first; the last one scores it.
+pub const RADII: [f32; 16] = [2.5, 2.5, 2.0, 2.0, 1.5, 1.5, 1.0, 1.0, 0.7, 0.7, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5];
+
+/// Settings of the per-object motion.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObjectMotionConfig {
+    /// Move objects at all.
+    pub enabled: bool,
+    /// Voxel edge (m) objects are grouped in.
+    pub voxel: f32,
+    /// Distance (m) to the other sweep beyond which a voxel changed.
+    pub changed: f32,
+    /// Widest horizontal extent (m) of an object.
+    pub max_extent: f32,
+    /// Shortest shift (m) between the two sweeps that is applied.
+    pub min_shift: f32,
+    /// Longest shift (m) between the two sweeps.
+    pub max_shift: f32,
+    /// A shift is kept when the object's mean squared distance to the other sweep falls to this share.
+    pub accept_ratio: f32,
+}
+
+impl Default for ObjectMotionConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            voxel: 0.5,
+            changed: 0.3,
+            max_extent: 12.0,
+            min_shift: 0.1,
+            max_shift: 5.0,
+            accept_ratio: 0.6,
+        }
+    }
+}
+
+impl ObjectMotionConfig {
+    /// Checks the settings (`what` names them in the message).
+    pub fn validate(&self, what: &str) -> Result<(), String> {
+        let within = |name: &str, v: f32, lo: f32, hi: f32| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(format!("{what}.{name} = {v} must lie in [{lo}, {hi}]"))
+            }
+        };
+        within("voxel", self.voxel, 0.1, 5.0)?;
+        within("changed", self.changed, 0.01, 10.0)?;
+        within("max_extent", self.max_extent, 0.5, 100.0)?;
+        within("min_shift", self.min_shift, 0.0, 10.0)?;
+        within("max_shift", self.max_shift, 0.1, 100.0)?;
+        within("accept_ratio", self.accept_ratio, 0.0, 1.0)
+    }
+}
+
+/// One object that moved: its points (indices into the nearer sweep) and its shift to the other sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MovedObject {
+    pub points: Vec<u32>,
+    pub shift: [f32; 3],
+}
+
+/// The other sweep of an interval, in its own frame with its k-d tree, and the map into the nearer sweep's frame
+/// (ego-motion: the static world on itself).
+pub struct OtherSweep<'a> {
+    points: &'a [[f32; 3]],
+    tree: &'a NearestNeighbors,
+    to_near: Isometry3<f64>,
+    from_near: Isometry3<f64>,
+}
+
+impl<'a> OtherSweep<'a> {
+    /// `tree` must be built from `points`.
+    pub fn new(points: &'a [[f32; 3]], tree: &'a NearestNeighbors, to_near: Isometry3<f64>) -> Self {
+        Self { points, tree, to_near, from_near: to_near.inverse() }
+    }
+
+    /// The nearest point to each query (in the nearer sweep's frame): index and squared distance.
+    fn nearest(&self, queries: &[[f32; 3]]) -> crate::cloud::Nearest {
+        let mapped: Vec<[f32; 3]> = queries.iter().map(|q| transform_point(&self.from_near, q)).collect();
+        self.tree.nearest(&mapped)
+    }
+
+    /// Point `j` in the nearer sweep's frame.
+    fn point(&self, j: u32) -> [f32; 3] {
+        transform_point(&self.to_near, &self.points[j as usize])
+    }
+}
+
+/// The objects of `near` that moved on the way to `other`.
+pub fn moved_objects(near: &[[f32; 3]], other: &OtherSweep, config: &ObjectMotionConfig) -> Vec<MovedObject> {
+    if near.is_empty() || other.tree.is_empty() {
+        return Vec::new();
+    }
+    let ground = GroundGrid::of(near);
+    let near_above: Vec<u32> = (0..near.len() as u32)
+        .into_par_iter()
+        .filter(|&i| {
+            let p = &near[i as usize];
+            let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+            (MIN_RANGE..=MAX_RANGE).contains(&r) && !ground.is_ground(p)
+        })
+        .collect();
+    let objects = group(near, &near_above, config);
+    // A voxel of an object changed when its first point is far from the other sweep.
+    let firsts: Vec<[f32; 3]> = objects.iter().flat_map(|o| o.voxel_firsts.iter().map(|&i| near[i as usize])).collect();
+    let nearest = other.nearest(&firsts);
+    let changed: Vec<bool> = nearest
+        .sq_dist
+        .iter()
+        .zip(&firsts)
+        .map(|(&d2, p)| {
+            let limit = config.changed.max(RANGE_SHARE * norm(p));
+            d2 > limit * limit
+        })
+        .collect();
+    let mut offset = 0;
+    let mut candidates: Vec<&Object> = Vec::new();
+    for object in &objects {
+        let voxels = object.voxel_firsts.len();
+        if changed[offset..offset + voxels].iter().any(|&c| c) {
+            candidates.push(object);
+        }
+        offset += voxels;
+    }
+    candidates
+        .par_iter()
+        .filter_map(|object| {
+            let shift = register(near, &object.points, other, config)?;
+            Some(MovedObject { points: object.points.clone(), shift })
+        })
+        .collect()
+}
+
+/// Moves each object's points in `xyz` (the nearer sweep's points, in the frame the objects were found in) by
+/// `weight` of its shift.
+pub fn apply(xyz: &mut [[f32; 3]], objects: &[MovedObject], weight: f32) {
+    for object in objects {
+        for &i in &object.points {
+            let p = &mut xyz[i as usize];
+            (0..3).for_each(|k| p[k] += weight * object.shift[k]);
+        }
+    }
+}
+
+/// Cells from the sensor to the ground grid's edge.
+const GRID_HALF: i32 = (MAX_RANGE / GROUND_CELL) as i32 + 1;
+
+/// The ground height at each cell of a square grid around the sensor: the lowest point of the cell's 3 × 3 block.
+struct GroundGrid {
+    /// Row-major, `2·GRID_HALF` cells a side; `+∞` where the block holds no point.
+    low: Vec<f32>,
+}
+
+impl GroundGrid {
+    fn of(cloud: &[[f32; 3]]) -> Self {
+        let side = (2 * GRID_HALF) as usize;
+        let mut lowest = vec![f32::INFINITY; side * side];
+        for p in cloud {
+            if let Some(c) = cell(p) {
+                lowest[c] = lowest[c].min(p[2]);
+            }
+        }
+        let mut low = vec![f32::INFINITY; side * side];
+        for row in 0..side {
+            for col in 0..side {
+                let mut z = f32::INFINITY;
+                for r in row.saturating_sub(1)..(row + 2).min(side) {
+                    for c in col.saturating_sub(1)..(col + 2).min(side) {
+                        z = z.min(lowest[r * side + c]);
+                    }
+                }
+                low[row * side + col] = z;
+            }
+        }
+        Self { low }
+    }
+
+    /// Within [`GROUND_BAND`] of the lowest point of the 3 × 3 block around its cell (outside the grid: not).
+    fn is_ground(&self, p: &[f32; 3]) -> bool {
+        cell(p).is_some_and(|c| p[2] < self.low[c] + GROUND_BAND)
+    }
+}
+
+/// The grid cell holding `p`, if the grid covers it.
+fn cell(p: &[f32; 3]) -> Option<usize> {
+    let col = (p[0] / GROUND_CELL).floor() as i64 + GRID_HALF as i64;
+    let row = (p[1] / GROUND_CELL).floor() as i64 + GRID_HALF as i64;
+    let side = 2 * GRID_HALF as i64;
+    ((0..side).contains(&col) && (0..side).contains(&row)).then(|| (row * side + col) as usize)
+}
+
+fn norm(p: &[f32; 3]) -> f32 {
+    (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
+}
+
+/// A group of touching voxels: its points and the first point of each voxel.
+struct Object {
+    points: Vec<u32>,
+    voxel_firsts: Vec<u32>,
+}
+
+/// Groups the points `indices` of `xyz` into objects of 26-connected voxels, keeping those with at least
+/// [`MIN_OBJECT_POINTS`] points and a horizontal extent of at most `max_extent`.
+fn group(xyz: &[[f32; 3]], indices: &[u32], config: &ObjectMotionConfig) -> Vec<Object> {
+    let inverse = 1.0 / config.voxel;
+    let mut voxels: VoxelMap<usize> = voxel_map(indices.len() / 4);
+    let mut members: Vec<Vec<u32>> = Vec::new();
+    let mut keys: Vec<[i32; 3]> = Vec::new();
+    for &i in indices {
+        let key = voxel_key(&xyz[i as usize], inverse);
+        let v = *voxels.entry(key).or_insert_with(|| {
+            members.push(Vec::new());
+            keys.push(key);
+            members.len() - 1
+        });
+        members[v].push(i);
+    }
+    // Union-find over touching voxels.
+    let mut parent: Vec<usize> = (0..members.len()).collect();
+    fn root(parent: &mut [usize], mut v: usize) -> usize {
+        while parent[v] != v {
+            parent[v] = parent[parent[v]];
+            v = parent[v];
+        }
+        v
+    }
+    for (v, key) in keys.iter().enumerate() {
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(&u) = voxels.get(&[key[0] + dx, key[1] + dy, key[2] + dz]) {
+                        let (a, b) = (root(&mut parent, v), root(&mut parent, u));
+                        if a != b {
+                            parent[a.max(b)] = a.min(b);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut slot: Vec<Option<usize>> = vec![None; members.len()];
+    let mut objects: Vec<Object> = Vec::new();
+    for (v, points) in members.iter().enumerate() {
+        let r = root(&mut parent, v);
+        let o = *slot[r].get_or_insert_with(|| {
+            objects.push(Object { points: Vec::new(), voxel_firsts: Vec::new() });
+            objects.len() - 1
+        });
+        objects[o].voxel_firsts.push(points[0]);
+        objects[o].points.extend_from_slice(points);
+    }
+    objects.retain(|o| o.points.len() >= MIN_OBJECT_POINTS && extent(xyz, &o.points) <= config.max_extent);
+    objects
+}
+
+/// The diagonal (m) of the points' horizontal bounding box.
+fn extent(xyz: &[[f32; 3]], points: &[u32]) -> f32 {
+    let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+    for &i in points {
+        let p = xyz[i as usize];
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2)).sqrt()
+}
+
+/// Neighbours that fix the normal of a point of the other sweep.
+pub const NORMAL_NEIGHBORS: usize = 8;
+
+/// The horizontal shift that lays the object's points onto `other` (see the module doc), if it is kept:
+/// point to plane, on the vertical surfaces' horizontal normals (a car's side fixes no shift along itself, and
+/// point to point would pull it back to where the side's samples were; the front and back fix that shift).
+fn register(xyz: &[[f32; 3]], points: &[u32], other: &OtherSweep, config: &ObjectMotionConfig) -> Option<[f32; 3]> {
+    let stride = points.len().div_ceil(SAMPLE_POINTS);
+    let sample: Vec<[f32; 3]> = points.iter().step_by(stride).map(|&i| xyz[i as usize]).collect();
+    let last = *RADII.last().expect("radii");
+    let shifted = |shift: [f32; 2]| -> Vec<[f32; 3]> {
+        sample.iter().map(|p| [p[0] + shift[0], p[1] + shift[1], p[2]]).collect()
+    };
+    let cost = |shift: [f32; 2]| -> f32 {
+        let found = other.nearest(&shifted(shift));
+        found.sq_dist.iter().map(|&d2| d2.min(last * last)).sum::<f32>() / sample.len() as f32
+    };
+    let mut normals: std::collections::HashMap<u32, Option<[f32; 2]>> = Default::default();
+    let before = cost([0.0, 0.0]);
+    let mut shift = [0.0f32; 2];
+    for radius in RADII {
+        let moved = shifted(shift);
+        let found = other.nearest(&moved);
+        let mut missing: Vec<u32> = found.index.iter().copied().filter(|j| !normals.contains_key(j)).collect();
+        missing.sort_unstable();
+        missing.dedup();
+        normals.extend(missing.iter().copied().zip(horizontal_normals(other, &missing)));
+        // Normal equations of Σ (n · (q + δ − m))² + ε |δ|² over the horizontal normals n.
+        let (mut a, mut b, mut n) = ([0.0f64; 3], [0.0f64; 2], 0usize);
+        for ((q, &j), &d2) in moved.iter().zip(&found.index).zip(&found.sq_dist) {
+            if d2 > radius * radius {
+                continue;
+            }
+            let Some(normal) = normals[&j] else { continue };
+            let m = other.point(j);
+            let r = (normal[0] * (m[0] - q[0]) + normal[1] * (m[1] - q[1])) as f64;
+            let (nx, ny) = (normal[0] as f64, normal[1] as f64);
+            a[0] += nx * nx;
+            a[1] += nx * ny;
+            a[2] += ny * ny;
+            b[0] += nx * r;
+            b[1] += ny * r;
+            n += 1;
+        }
+        if n < MIN_OBJECT_POINTS.min(sample.len()) / 2 {
+            return None;
+        }
+        let epsilon = 1e-2 * n as f64;
+        let (a00, a01, a11) = (a[0] + epsilon, a[1], a[2] + epsilon);
+        let det = a00 * a11 - a01 * a01;
+        shift[0] += ((a11 * b[0] - a01 * b[1]) / det) as f32;
+        shift[1] += ((a00 * b[1] - a01 * b[0]) / det) as f32;
+    }
+    let length = (shift[0] * shift[0] + shift[1] * shift[1]).sqrt();
+    let after = cost(shift);
+    (length >= config.min_shift && length <= config.max_shift && after <= config.accept_ratio * before)
+        .then_some([shift[0], shift[1], 0.0])
+}
+
+/// The horizontal unit normal of the surface at each point `other[j]` of `points`, from its nearest neighbours;
+/// `None` where the surface is not steep (a roof, a bonnet, the ground: its normal fixes no horizontal shift).
+fn horizontal_normals(other: &OtherSweep, points: &[u32]) -> Vec<Option<[f32; 2]>> {
+    if points.is_empty() {
+        return Vec::new();
+    }
+    let (tree, rotation) = (other.tree, other.to_near.rotation);
+    let other = other.points;
+    let k = NORMAL_NEIGHBORS.min(tree.len());
+    let queries: Vec<[f32; 3]> = points.iter().map(|&j| other[j as usize]).collect();
+    let found = tree.k_nearest(&queries, k);
+    (0..points.len())
+        .map(|q| {
+            let (index, _) = found.row(q);
+            let mut mean = [0.0f64; 3];
+            for &i in index {
+                (0..3).for_each(|c| mean[c] += other[i as usize][c] as f64 / k as f64);
+            }
+            let mut cov = nalgebra::Matrix3::<f64>::zeros();
+            for &i in index {
+                let d = nalgebra::Vector3::from_fn(|c, _| other[i as usize][c] as f64 - mean[c]);
+                cov += d * d.transpose();
+            }
+            let eigen = nalgebra::SymmetricEigen::new(cov);
+            let normal = rotation * eigen.eigenvectors.column(eigen.eigenvalues.imin()).into_owned();
+            let horizontal = (normal[0] * normal[0] + normal[1] * normal[1]).sqrt();
+            (horizontal > 0.7).then(|| [(normal[0] / horizontal) as f32, (normal[1] / horizontal) as f32])
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A flat ground patch and a box (a car, 4 × 2 × 1.5 m) standing on it at `x`, plus a pole at (-10, 5).
+    fn scene(car_x: f32) -> Vec<[f32; 3]> {
+        let mut points = Vec::new();
+        for i in -60..60 {
+            for j in -60..60 {
+                points.push([i as f32 * 0.25, j as f32 * 0.25, -1.8]);
+            }
+        }
+        // The box's faces at 0.1 m spacing.
+        let (x0, y0, z0) = (car_x, 6.0f32, -1.7f32);
+        for a in 0..=40 {
+            for b in 0..=15 {
+                let (u, h) = (a as f32 * 0.1, b as f32 * 0.1);
+                points.push([x0 + u, y0, z0 + h]);
+                points.push([x0 + u, y0 + 2.0, z0 + h]);
+                if a <= 20 {
+                    points.push([x0, y0 + u, z0 + h]);
+                    points.push([x0 + 4.0, y0 + u, z0 + h]);
+                }
+            }
+        }
+        for b in 0..30 {
+            points.push([-10.0, 5.0, -1.7 + b as f32 * 0.1]);
+        }
+        points
+    }
+
+    /// The objects of `near` that moved to `other`, the other sweep seen from a sensor 1 m further along y
+    /// (its points in its own frame).
+    fn found(near: &[[f32; 3]], other: &[[f32; 3]], config: &ObjectMotionConfig) -> Vec<MovedObject> {
+        let own: Vec<[f32; 3]> = other.iter().map(|p| [p[0], p[1] - 1.0, p[2]]).collect();
+        let tree = NearestNeighbors::new(&own);
+        let to_near = Isometry3::translation(0.0, 1.0, 0.0);
+        moved_objects(near, &OtherSweep::new(&own, &tree, to_near), config)
+    }
+
+    #[test]
+    fn a_car_that_drove_on_is_found_with_its_shift() {
+        let config = ObjectMotionConfig { enabled: true, ..Default::default() };
+        let objects = found(&scene(2.0), &scene(2.8), &config);
+        assert_eq!(objects.len(), 1, "only the car moved");
+        let s = objects[0].shift;
+        assert!((s[0] - 0.8).abs() < 0.05 && s[1].abs() < 0.05 && s[2] == 0.0, "shift {s:?}");
+        // Every point of the car above the ground band, none of the ground or the pole.
+        let near = scene(2.0);
+        assert!(objects[0].points.iter().all(|&i| near[i as usize][0] >= 1.99 && near[i as usize][2] > -1.51));
+        let mut moved = near.clone();
+        apply(&mut moved, &objects, 0.5);
+        let i = objects[0].points[0] as usize;
+        assert!((moved[i][0] - near[i][0] - 0.4).abs() < 0.03);
+    }
+
+    #[test]
+    fn a_static_scene_moves_nothing() {
+        let config = ObjectMotionConfig { enabled: true, ..Default::default() };
+        assert!(found(&scene(2.0), &scene(2.0), &config).is_empty());
+        // Nor does a shift below min_shift.
+        let config = ObjectMotionConfig { min_shift: 0.5, ..config };
+        assert!(found(&scene(2.0), &scene(2.3), &config).is_empty());
+    }
+
+    #[test]
+    fn settings_out_of_range_are_named() {
+        let config = ObjectMotionConfig { accept_ratio: 1.5, ..Default::default() };
+        assert_eq!(config.validate("o").unwrap_err(), "o.accept_ratio = 1.5 must lie in [0, 1]");
+        ObjectMotionConfig::default().validate("o").unwrap();
+    }
+}
