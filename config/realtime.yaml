@@ -157,7 +157,7 @@
               # Farthest (m) a re-cast point may land from where ego-motion put it.
               max_shift: 2.0
             # Last, the objects that moved, one horizontal shift each (src/model/object_motion.rs). Replay ×2
-            # (CD / F / CD above ground): PandaSet 0.0745 / 0.902 / 0.0758 → 0.0701 / 0.913 / 0.0678, KITTI-360
+            # (CD / F / CD above ground): PandaSet 0.0745 / 0.902 / 0.0758 → 0.0699 / 0.914 / 0.0675, KITTI-360
             # 0.0557 / 0.852 / 0.0596 → 0.0558 / 0.852 / 0.0598; demo 0.0326 / 0.1231 (rigid's) → 0.0316 / 0.1188.
             objects:
               # Move whole objects.

@@ -36,8 +36,8 @@
 //! Moving objects (`ego_motion.objects`, the last step of an ego-motion `blended` sweep): the nearer sweep's
 //! objects that moved are registered onto the other sweep as wholes, one horizontal shift each, and moved by the
 //! other sweep's time share of it ([`crate::model::object_motion`]; found once per sweep pair and window).
-//! Replay ×2, `config/realtime.yaml`: PandaSet CD 0.0745 → 0.0701, F 0.902 → 0.913, above the ground 0.0758 →
-//! 0.0678; KITTI-360 unchanged (0.0557 → 0.0558).
+//! Replay ×2, `config/realtime.yaml`: PandaSet CD 0.0745 → 0.0699, F 0.902 → 0.914, above the ground 0.0758 →
+//! 0.0675; KITTI-360 unchanged (0.0557 → 0.0558).
 //!
 //! The real-time config uses `blended` with ego-motion first, which needs no second prediction (the other sweep is
 //! blended towards as registered, through its own k-d tree); without ego-motion blending costs a second
@@ -55,7 +55,7 @@ use super::flow::FlowNetwork;
 use super::ground_rays::{recast_ground, GroundRaysConfig};
 use super::losses::{LossConfig, WindowLosses};
 use super::moving_points::{moving_points, MovingPointsConfig};
-use super::object_motion::{moved_objects, MovedObject, ObjectMotionConfig, OtherSweep};
+use super::object_motion::{moved_objects, MovedObject, ObjectMotionConfig};
 use super::output::moved_sweep;
 use super::shared_flow::shared_flow;
 use super::trajectory::{snap, Snap, Trajectories};
@@ -273,10 +273,9 @@ impl<N> Fitted<N> {
             Some(slot) => slot,
             None => {
                 let other_to_near = self.poses[nearer].inverse() * self.poses[other];
-                let points = &self.sweeps[other].xyz;
-                let tree = self.trees[other].get_or_insert_with(|| crate::cloud::NearestNeighbors::new(points));
-                let found =
-                    moved_objects(&self.sweeps[nearer].xyz, &OtherSweep::new(points, tree, other_to_near), config);
+                let other_points: Vec<[f32; 3]> =
+                    self.sweeps[other].xyz.iter().map(|p| transform_point(&other_to_near, p)).collect();
+                let found = moved_objects(&self.sweeps[nearer].xyz, &other_points, config);
                 self.objects.push(((nearer, other), found));
                 self.objects.len() - 1
             }

@@ -7,12 +7,12 @@
 //!    [`ObjectMotionConfig::voxel`] that touch (26-connected). Groups wider than
 //!    [`ObjectMotionConfig::max_extent`] are structure (walls, hedges), not objects.
 //! 2. An object is a candidate when one of its voxels lies farther than [`ObjectMotionConfig::changed`] (or
-//!    [`RANGE_SHARE`] of its range: the far field's rings are sparse) from every point of the other sweep.
-//! 3. A candidate is registered onto the other sweep (its own k-d tree, queried through the registered pose):
-//!    a horizontal shift, point to plane on the steep surfaces' horizontal normals, over a shrinking
+//!    [`RANGE_SHARE`] of its range: the far field's rings are sparse) from the other sweep's points above the
+//!    ground (the ground grid is the two sweeps' together).
+//! 3. A candidate is registered onto the other sweep's points above the ground: a horizontal shift, point to plane on the steep surfaces' horizontal normals, over a shrinking
 //!    correspondence radius ([`RADII`]). Point to point would not do: a car's side fixes no shift along itself,
-//!    and its ring samples pull the shift back to where they were; the front and back fix it. Roofs, bonnets and
-//!    the ground have steep-less normals and are left out of the fit.
+//!    and its ring samples pull the shift back to where they were; the front and back fix it. Roofs and bonnets
+//!    have no steep normal and are left out of the fit.
 //! 4. The shift is kept when it is at least [`ObjectMotionConfig::min_shift`], at most
 //!    [`ObjectMotionConfig::max_shift`], and brings the object's mean squared distance to the other sweep
 //!    (truncated at the last radius) to at most [`ObjectMotionConfig::accept_ratio`] of what it was. A parked
@@ -29,11 +29,8 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use nalgebra::Isometry3;
-
 use crate::cloud::voxel_key::{voxel_key, voxel_map, VoxelMap};
 use crate::cloud::NearestNeighbors;
-use crate::model::baselines::transform_point;
 
 /// Ground grid cell (m): a point within [`GROUND_BAND`] of the lowest point of its cell's 3 × 3 block is ground.
 pub const GROUND_CELL: f32 = 1.0;
@@ -112,51 +109,29 @@ pub struct MovedObject {
     pub shift: [f32; 3],
 }
 
-/// The other sweep of an interval, in its own frame with its k-d tree, and the map into the nearer sweep's frame
-/// (ego-motion: the static world on itself).
-pub struct OtherSweep<'a> {
+/// The other sweep's points above the ground, with their k-d tree.
+struct Surface<'a> {
     points: &'a [[f32; 3]],
-    tree: &'a NearestNeighbors,
-    to_near: Isometry3<f64>,
-    from_near: Isometry3<f64>,
+    tree: NearestNeighbors,
 }
 
-impl<'a> OtherSweep<'a> {
-    /// `tree` must be built from `points`.
-    pub fn new(points: &'a [[f32; 3]], tree: &'a NearestNeighbors, to_near: Isometry3<f64>) -> Self {
-        Self { points, tree, to_near, from_near: to_near.inverse() }
-    }
-
-    /// The nearest point to each query (in the nearer sweep's frame): index and squared distance.
-    fn nearest(&self, queries: &[[f32; 3]]) -> crate::cloud::Nearest {
-        let mapped: Vec<[f32; 3]> = queries.iter().map(|q| transform_point(&self.from_near, q)).collect();
-        self.tree.nearest(&mapped)
-    }
-
-    /// Point `j` in the nearer sweep's frame.
-    fn point(&self, j: u32) -> [f32; 3] {
-        transform_point(&self.to_near, &self.points[j as usize])
-    }
-}
-
-/// The objects of `near` that moved on the way to `other`.
-pub fn moved_objects(near: &[[f32; 3]], other: &OtherSweep, config: &ObjectMotionConfig) -> Vec<MovedObject> {
-    if near.is_empty() || other.tree.is_empty() {
+/// The objects of `near` that moved on the way to `other` (both in one frame: the static world on itself).
+pub fn moved_objects(near: &[[f32; 3]], other: &[[f32; 3]], config: &ObjectMotionConfig) -> Vec<MovedObject> {
+    let ground = GroundGrid::of(&[near, other]);
+    let above = |p: &[f32; 3]| {
+        let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+        (MIN_RANGE..=MAX_RANGE).contains(&r) && !ground.is_ground(p)
+    };
+    let near_above: Vec<u32> = (0..near.len() as u32).into_par_iter().filter(|&i| above(&near[i as usize])).collect();
+    let other_above: Vec<[f32; 3]> = other.par_iter().copied().filter(|p| above(p)).collect();
+    if near_above.is_empty() || other_above.is_empty() {
         return Vec::new();
     }
-    let ground = GroundGrid::of(near);
-    let near_above: Vec<u32> = (0..near.len() as u32)
-        .into_par_iter()
-        .filter(|&i| {
-            let p = &near[i as usize];
-            let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
-            (MIN_RANGE..=MAX_RANGE).contains(&r) && !ground.is_ground(p)
-        })
-        .collect();
+    let other = &Surface { points: &other_above, tree: NearestNeighbors::new(&other_above) };
     let objects = group(near, &near_above, config);
     // A voxel of an object changed when its first point is far from the other sweep.
     let firsts: Vec<[f32; 3]> = objects.iter().flat_map(|o| o.voxel_firsts.iter().map(|&i| near[i as usize])).collect();
-    let nearest = other.nearest(&firsts);
+    let nearest = other.tree.nearest(&firsts);
     let changed: Vec<bool> = nearest
         .sq_dist
         .iter()
@@ -184,17 +159,6 @@ pub fn moved_objects(near: &[[f32; 3]], other: &OtherSweep, config: &ObjectMotio
         .collect()
 }
 
-/// Moves each object's points in `xyz` (the nearer sweep's points, in the frame the objects were found in) by
-/// `weight` of its shift.
-pub fn apply(xyz: &mut [[f32; 3]], objects: &[MovedObject], weight: f32) {
-    for object in objects {
-        for &i in &object.points {
-            let p = &mut xyz[i as usize];
-            (0..3).for_each(|k| p[k] += weight * object.shift[k]);
-        }
-    }
-}
-
 /// Cells from the sensor to the ground grid's edge.
 const GRID_HALF: i32 = (MAX_RANGE / GROUND_CELL) as i32 + 1;
 
@@ -205,10 +169,10 @@ struct GroundGrid {
 }
 
 impl GroundGrid {
-    fn of(cloud: &[[f32; 3]]) -> Self {
+    fn of(clouds: &[&[[f32; 3]]]) -> Self {
         let side = (2 * GRID_HALF) as usize;
         let mut lowest = vec![f32::INFINITY; side * side];
-        for p in cloud {
+        for p in clouds.iter().flat_map(|c| c.iter()) {
             if let Some(c) = cell(p) {
                 lowest[c] = lowest[c].min(p[2]);
             }
@@ -325,7 +289,7 @@ pub const NORMAL_NEIGHBORS: usize = 8;
 /// The horizontal shift that lays the object's points onto `other` (see the module doc), if it is kept:
 /// point to plane, on the vertical surfaces' horizontal normals (a car's side fixes no shift along itself, and
 /// point to point would pull it back to where the side's samples were; the front and back fix that shift).
-fn register(xyz: &[[f32; 3]], points: &[u32], other: &OtherSweep, config: &ObjectMotionConfig) -> Option<[f32; 3]> {
+fn register(xyz: &[[f32; 3]], points: &[u32], other: &Surface, config: &ObjectMotionConfig) -> Option<[f32; 3]> {
     let stride = points.len().div_ceil(SAMPLE_POINTS);
     let sample: Vec<[f32; 3]> = points.iter().step_by(stride).map(|&i| xyz[i as usize]).collect();
     let last = *RADII.last().expect("radii");
@@ -333,7 +297,7 @@ fn register(xyz: &[[f32; 3]], points: &[u32], other: &OtherSweep, config: &Objec
         sample.iter().map(|p| [p[0] + shift[0], p[1] + shift[1], p[2]]).collect()
     };
     let cost = |shift: [f32; 2]| -> f32 {
-        let found = other.nearest(&shifted(shift));
+        let found = other.tree.nearest(&shifted(shift));
         found.sq_dist.iter().map(|&d2| d2.min(last * last)).sum::<f32>() / sample.len() as f32
     };
     let mut normals: std::collections::HashMap<u32, Option<[f32; 2]>> = Default::default();
@@ -341,7 +305,7 @@ fn register(xyz: &[[f32; 3]], points: &[u32], other: &OtherSweep, config: &Objec
     let mut shift = [0.0f32; 2];
     for radius in RADII {
         let moved = shifted(shift);
-        let found = other.nearest(&moved);
+        let found = other.tree.nearest(&moved);
         let mut missing: Vec<u32> = found.index.iter().copied().filter(|j| !normals.contains_key(j)).collect();
         missing.sort_unstable();
         missing.dedup();
@@ -353,7 +317,7 @@ fn register(xyz: &[[f32; 3]], points: &[u32], other: &OtherSweep, config: &Objec
                 continue;
             }
             let Some(normal) = normals[&j] else { continue };
-            let m = other.point(j);
+            let m = other.points[j as usize];
             let r = (normal[0] * (m[0] - q[0]) + normal[1] * (m[1] - q[1])) as f64;
             let (nx, ny) = (normal[0] as f64, normal[1] as f64);
             a[0] += nx * nx;
@@ -380,12 +344,11 @@ fn register(xyz: &[[f32; 3]], points: &[u32], other: &OtherSweep, config: &Objec
 
 /// The horizontal unit normal of the surface at each point `other[j]` of `points`, from its nearest neighbours;
 /// `None` where the surface is not steep (a roof, a bonnet, the ground: its normal fixes no horizontal shift).
-fn horizontal_normals(other: &OtherSweep, points: &[u32]) -> Vec<Option<[f32; 2]>> {
+fn horizontal_normals(other: &Surface, points: &[u32]) -> Vec<Option<[f32; 2]>> {
     if points.is_empty() {
         return Vec::new();
     }
-    let (tree, rotation) = (other.tree, other.to_near.rotation);
-    let other = other.points;
+    let (tree, other) = (&other.tree, other.points);
     let k = NORMAL_NEIGHBORS.min(tree.len());
     let queries: Vec<[f32; 3]> = points.iter().map(|&j| other[j as usize]).collect();
     let found = tree.k_nearest(&queries, k);
@@ -402,7 +365,7 @@ fn horizontal_normals(other: &OtherSweep, points: &[u32]) -> Vec<Option<[f32; 2]
                 cov += d * d.transpose();
             }
             let eigen = nalgebra::SymmetricEigen::new(cov);
-            let normal = rotation * eigen.eigenvectors.column(eigen.eigenvalues.imin()).into_owned();
+            let normal = eigen.eigenvectors.column(eigen.eigenvalues.imin());
             let horizontal = (normal[0] * normal[0] + normal[1] * normal[1]).sqrt();
             (horizontal > 0.7).then(|| [(normal[0] / horizontal) as f32, (normal[1] / horizontal) as f32])
         })
@@ -440,38 +403,27 @@ mod tests {
         points
     }
 
-    /// The objects of `near` that moved to `other`, the other sweep seen from a sensor 1 m further along y
-    /// (its points in its own frame).
-    fn found(near: &[[f32; 3]], other: &[[f32; 3]], config: &ObjectMotionConfig) -> Vec<MovedObject> {
-        let own: Vec<[f32; 3]> = other.iter().map(|p| [p[0], p[1] - 1.0, p[2]]).collect();
-        let tree = NearestNeighbors::new(&own);
-        let to_near = Isometry3::translation(0.0, 1.0, 0.0);
-        moved_objects(near, &OtherSweep::new(&own, &tree, to_near), config)
-    }
-
     #[test]
     fn a_car_that_drove_on_is_found_with_its_shift() {
         let config = ObjectMotionConfig { enabled: true, ..Default::default() };
-        let objects = found(&scene(2.0), &scene(2.8), &config);
+        let objects = moved_objects(&scene(2.0), &scene(2.8), &config);
         assert_eq!(objects.len(), 1, "only the car moved");
         let s = objects[0].shift;
         assert!((s[0] - 0.8).abs() < 0.05 && s[1].abs() < 0.05 && s[2] == 0.0, "shift {s:?}");
         // Every point of the car above the ground band, none of the ground or the pole.
         let near = scene(2.0);
         assert!(objects[0].points.iter().all(|&i| near[i as usize][0] >= 1.99 && near[i as usize][2] > -1.51));
-        let mut moved = near.clone();
-        apply(&mut moved, &objects, 0.5);
-        let i = objects[0].points[0] as usize;
-        assert!((moved[i][0] - near[i][0] - 0.4).abs() < 0.03);
+        let car = near.iter().filter(|p| p[0] >= 1.99 && p[1] >= 5.99 && p[2] > -1.45).count();
+        assert!(objects[0].points.len() >= car, "{} of the car's {car} points", objects[0].points.len());
     }
 
     #[test]
     fn a_static_scene_moves_nothing() {
         let config = ObjectMotionConfig { enabled: true, ..Default::default() };
-        assert!(found(&scene(2.0), &scene(2.0), &config).is_empty());
+        assert!(moved_objects(&scene(2.0), &scene(2.0), &config).is_empty());
         // Nor does a shift below min_shift.
         let config = ObjectMotionConfig { min_shift: 0.5, ..config };
-        assert!(found(&scene(2.0), &scene(2.3), &config).is_empty());
+        assert!(moved_objects(&scene(2.0), &scene(2.3), &config).is_empty());
     }
 
     #[test]
