@@ -160,8 +160,8 @@ fn ground_rays_put_kitti_ground_rings_where_the_sensor_draws_them() {
 }
 
 /// Moving objects as wholes (`src/model/object_motion.rs`) in the real-time NeuroGauss, on PandaSet at 5 Hz (all
-/// 19 withheld sweeps; ego-motion from the bag's `/tf`). With it every interval's above-ground Chamfer distance
-/// falls, the mean by a tenth, and the all-point CD and F-score follow (README: CD 0.0745 → 0.0699, F 0.902 →
+/// 19 withheld sweeps; ego-motion from the bag's `/tf`). With it the above-ground Chamfer distance falls in at
+/// least 17 intervals (all 19 when measured), the mean by a tenth, and the all-point CD and F-score follow (README: CD 0.0745 → 0.0699, F 0.902 →
 /// 0.914, above ground 0.0758 → 0.0675).
 #[test]
 fn objects_that_moved_move_as_wholes_on_pandaset() {

@@ -27,15 +27,26 @@ fn worst_range_error_mm(cloud: &Cloud) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The engine's synthetic sweeps (no originals) from the scans `inputs`, upsampled ×`factor` by `kind`.
+/// The engine's synthetic sweeps (no originals) from the scans `inputs`, upsampled ×`factor` by `kind` with the
+/// default settings.
 fn upsampled<'a>(
     inputs: impl IntoIterator<Item = &'a Cloud>,
     factor: u32,
     kind: ModelKind,
     fill_edges: bool,
 ) -> Vec<Output> {
+    upsampled_with(inputs, factor, ModelConfig { kind, settings: ModelSettings::default() }, fill_edges)
+}
+
+/// [`upsampled`] by `model`.
+fn upsampled_with<'a>(
+    inputs: impl IntoIterator<Item = &'a Cloud>,
+    factor: u32,
+    model: ModelConfig,
+    fill_edges: bool,
+) -> Vec<Output> {
     let mut engine = Upsampler::new(UpsamplerConfig {
-        model: ModelConfig { kind, settings: ModelSettings::default() },
+        model,
         schedule: Schedule::Factor(factor),
         output: OutputConfig { publish_originals: false, fill_edges },
         ..Default::default()
@@ -59,8 +70,16 @@ fn ouster_range_equals_the_point_norm_in_synthetic_sweeps() {
     for scan in &scans {
         assert!(worst_range_error_mm(scan) <= 1.0, "a real scan's range is its norm in mm");
     }
-    for kind in [ModelKind::Rigid, ModelKind::Nearest] {
-        let synthetic = upsampled(scans.iter().step_by(3), 3, kind, true);
+    // The real-time NeuroGauss too: its blend, ground re-cast and moving objects move points after the warp.
+    let realtime = lidar_upsampler::demo::realtime_settings().unwrap();
+    let models = [
+        ModelConfig { kind: ModelKind::Rigid, settings: ModelSettings::default() },
+        ModelConfig { kind: ModelKind::Nearest, settings: ModelSettings::default() },
+        ModelConfig { kind: ModelKind::Neurogauss, settings: realtime },
+    ];
+    for model in models {
+        let kind = model.kind;
+        let synthetic = upsampled_with(scans.iter().step_by(3), 3, model, true);
         assert_eq!(synthetic.len(), 2 * 3, "{kind:?}: two per interval, three intervals");
         for out in &synthetic {
             assert_eq!(out.kind, OutputKind::Synthetic);

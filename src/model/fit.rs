@@ -467,7 +467,9 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 Ok(merged.select(&keep))
             }
             Assembly::Blended => {
-                let mut near = self.warp(nearer, stamp)?;
+                // The points first, then the sweep: its geometric fields follow the final positions.
+                let warped = self.warped_points(nearer, stamp)?;
+                let mut xyz = self.to_sensor_frame(warped, stamp)?;
                 let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs();
                 if weight > 0.0 && self.config.ego_motion.enabled {
                     // Ego-motion first: blend towards the other sweep as registered (rigid's blend: a
@@ -478,11 +480,11 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                     let other_to_sensor = to_sensor * fitted.poses[other];
                     let raw = &fitted.sweeps[other].xyz;
                     let tree = fitted.trees[other].get_or_insert_with(|| crate::cloud::NearestNeighbors::new(raw));
-                    near.xyz = blend_towards_registered(&near.xyz, tree, raw, &other_to_sensor, weight as f32, radius);
+                    xyz = blend_towards_registered(&xyz, tree, raw, &other_to_sensor, weight as f32, radius);
                     // Then the ground along the nearer sweep's own rays.
                     let ground = &self.config.ego_motion.ground_rays;
                     if ground.enabled {
-                        recast_ground(&mut near.xyz, &fitted.sweeps[nearer].xyz, raw, &other_to_sensor, ground);
+                        recast_ground(&mut xyz, &fitted.sweeps[nearer].xyz, raw, &other_to_sensor, ground);
                     }
                     // Last, the objects that moved, each by its share of its own shift.
                     let objects = &self.config.ego_motion.objects;
@@ -494,7 +496,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                             let shift = object.shift.map(|v| weight as f32 * v);
                             for &i in &object.points {
                                 let p = raw[i as usize];
-                                near.xyz[i as usize] = transform_point(
+                                xyz[i as usize] = transform_point(
                                     &near_to_sensor,
                                     &[p[0] + shift[0], p[1] + shift[1], p[2] + shift[2]],
                                 );
@@ -506,10 +508,10 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                     let far = self.warped_points(other, stamp)?;
                     let tree = crate::cloud::NearestNeighbors::new(&far);
                     let same = |p: &[f32; 3]| *p;
-                    near.xyz =
-                        blend_towards(&near.xyz, &tree, &far, same, same, weight as f32, self.config.blend_radius);
+                    xyz = blend_towards(&xyz, &tree, &far, same, same, weight as f32, self.config.blend_radius);
                 }
-                Ok(near)
+                let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
+                Ok(moved_sweep(&fitted.sweeps[nearer], xyz, stamp))
             }
             Assembly::Trajectory => {
                 // Trajectories follow the middle frames' points.

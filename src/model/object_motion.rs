@@ -6,9 +6,10 @@
 //!    lowest point of their 1 m ground cell's 3 × 3 block are grouped into objects: voxels of
 //!    [`ObjectMotionConfig::voxel`] that touch (26-connected). Groups wider than
 //!    [`ObjectMotionConfig::max_extent`] are structure (walls, hedges), not objects.
-//! 2. An object is a candidate when one of its voxels lies farther than [`ObjectMotionConfig::changed`] (or
+//! 2. An object is a candidate when one of its voxels (its first point) lies farther than [`ObjectMotionConfig::changed`] (or
 //!    [`RANGE_SHARE`] of its range: the far field's rings are sparse) from the other sweep's points above the
-//!    ground (the ground grid is the two sweeps' together).
+//!    ground (the ground grid is the two sweeps' together); at most [`MAX_CANDIDATES`] per sweep pair, those with
+//!    the most changed voxels.
 //! 3. A candidate is registered onto the other sweep's points above the ground: a horizontal shift, point to plane on the steep surfaces' horizontal normals, over a shrinking
 //!    correspondence radius ([`RADII`]). Point to point would not do: a car's side fixes no shift along itself,
 //!    and its ring samples pull the shift back to where they were; the front and back fix it. Roofs and bonnets
@@ -42,6 +43,8 @@ pub const MIN_RANGE: f32 = 2.0;
 pub const MAX_RANGE: f32 = 60.0;
 /// A voxel changed when it is farther from the other sweep than this share of its range (and than `changed`).
 pub const RANGE_SHARE: f32 = 0.02;
+/// Most objects registered per sweep pair (those with the most changed voxels; PandaSet has 15–25).
+pub const MAX_CANDIDATES: usize = 64;
 /// Fewest points of an object worth registering.
 pub const MIN_OBJECT_POINTS: usize = 20;
 /// Points of an object used to register it (an even stride through them).
@@ -63,7 +66,7 @@ pub struct ObjectMotionConfig {
     pub max_extent: f32,
     /// Shortest shift (m) between the two sweeps that is applied.
     pub min_shift: f32,
-    /// Longest shift (m) between the two sweeps.
+    /// Longest shift (m) between the two sweeps (the registration's widest radius, 2.5 m, bounds what it finds).
     pub max_shift: f32,
     /// A shift is kept when the object's mean squared distance to the other sweep falls to this share.
     pub accept_ratio: f32,
@@ -97,8 +100,11 @@ impl ObjectMotionConfig {
         within("changed", self.changed, 0.01, 10.0)?;
         within("max_extent", self.max_extent, 0.5, 100.0)?;
         within("min_shift", self.min_shift, 0.0, 10.0)?;
-        within("max_shift", self.max_shift, 0.1, 100.0)?;
-        within("accept_ratio", self.accept_ratio, 0.0, 1.0)
+        within("max_shift", self.max_shift, self.min_shift.max(0.1), 100.0)?;
+        if !(self.accept_ratio > 0.0 && self.accept_ratio <= 1.0) {
+            return Err(format!("{what}.accept_ratio = {} must lie in (0, 1]", self.accept_ratio));
+        }
+        Ok(())
     }
 }
 
@@ -120,7 +126,7 @@ pub fn moved_objects(near: &[[f32; 3]], other: &[[f32; 3]], config: &ObjectMotio
     let ground = GroundGrid::of(&[near, other]);
     let above = |p: &[f32; 3]| {
         let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
-        (MIN_RANGE..=MAX_RANGE).contains(&r) && !ground.is_ground(p)
+        (MIN_RANGE..=MAX_RANGE).contains(&r) && p[2].abs() <= MAX_RANGE && !ground.is_ground(p)
     };
     let near_above: Vec<u32> = (0..near.len() as u32).into_par_iter().filter(|&i| above(&near[i as usize])).collect();
     let other_above: Vec<[f32; 3]> = other.par_iter().copied().filter(|p| above(p)).collect();
@@ -142,17 +148,21 @@ pub fn moved_objects(near: &[[f32; 3]], other: &[[f32; 3]], config: &ObjectMotio
         })
         .collect();
     let mut offset = 0;
-    let mut candidates: Vec<&Object> = Vec::new();
+    let mut candidates: Vec<(usize, &Object)> = Vec::new();
     for object in &objects {
         let voxels = object.voxel_firsts.len();
-        if changed[offset..offset + voxels].iter().any(|&c| c) {
-            candidates.push(object);
+        let count = changed[offset..offset + voxels].iter().filter(|&&c| c).count();
+        if count > 0 {
+            candidates.push((count, object));
         }
         offset += voxels;
     }
+    // Bounded work per sweep pair: the objects with the most changed voxels first.
+    candidates.sort_by_key(|&(count, _)| std::cmp::Reverse(count));
+    candidates.truncate(MAX_CANDIDATES);
     candidates
         .par_iter()
-        .filter_map(|object| {
+        .filter_map(|&(_, object)| {
             let shift = register(near, &object.points, other, config)?;
             Some(MovedObject { points: object.points.clone(), shift })
         })
@@ -198,12 +208,12 @@ impl GroundGrid {
     }
 }
 
-/// The grid cell holding `p`, if the grid covers it.
+/// The grid cell holding `p`, if the grid covers it (the bounds checked before any integer conversion).
 fn cell(p: &[f32; 3]) -> Option<usize> {
-    let col = (p[0] / GROUND_CELL).floor() as i64 + GRID_HALF as i64;
-    let row = (p[1] / GROUND_CELL).floor() as i64 + GRID_HALF as i64;
-    let side = 2 * GRID_HALF as i64;
-    ((0..side).contains(&col) && (0..side).contains(&row)).then(|| (row * side + col) as usize)
+    let (col, row) = ((p[0] / GROUND_CELL).floor() + GRID_HALF as f32, (p[1] / GROUND_CELL).floor() + GRID_HALF as f32);
+    let side = (2 * GRID_HALF) as f32;
+    ((0.0..side).contains(&col) && (0.0..side).contains(&row))
+        .then(|| row as usize * (2 * GRID_HALF) as usize + col as usize)
 }
 
 fn norm(p: &[f32; 3]) -> f32 {
@@ -220,7 +230,7 @@ struct Object {
 /// [`MIN_OBJECT_POINTS`] points and a horizontal extent of at most `max_extent`.
 fn group(xyz: &[[f32; 3]], indices: &[u32], config: &ObjectMotionConfig) -> Vec<Object> {
     let inverse = 1.0 / config.voxel;
-    let mut voxels: VoxelMap<usize> = voxel_map(indices.len() / 4);
+    let mut voxels: VoxelMap<usize> = voxel_map((indices.len() / 4).min(1 << 16));
     let mut members: Vec<Vec<u32>> = Vec::new();
     let mut keys: Vec<[i32; 3]> = Vec::new();
     for &i in indices {
@@ -429,7 +439,9 @@ mod tests {
     #[test]
     fn settings_out_of_range_are_named() {
         let config = ObjectMotionConfig { accept_ratio: 1.5, ..Default::default() };
-        assert_eq!(config.validate("o").unwrap_err(), "o.accept_ratio = 1.5 must lie in [0, 1]");
+        assert_eq!(config.validate("o").unwrap_err(), "o.accept_ratio = 1.5 must lie in (0, 1]");
+        let config = ObjectMotionConfig { min_shift: 2.0, max_shift: 1.0, ..Default::default() };
+        assert_eq!(config.validate("o").unwrap_err(), "o.max_shift = 1 must lie in [2, 100]");
         ObjectMotionConfig::default().validate("o").unwrap();
     }
 }

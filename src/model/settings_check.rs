@@ -167,6 +167,11 @@ mod tests {
         assert_eq!(e.name, "model_settings.neurogauss.fit.ego_motion.ground_rays.cell");
         assert_eq!(e.reason, "0.05 must lie in [0.2, 10]");
         let mut s = ModelSettings::default();
+        s.neurogauss.fit.ego_motion.objects.voxel = 0.0;
+        let e = s.validate().unwrap_err();
+        assert_eq!(e.name, "model_settings.neurogauss.fit.ego_motion.objects.voxel");
+        assert_eq!(e.reason, "0 must lie in [0.1, 5]");
+        let mut s = ModelSettings::default();
         s.rigid.render.column_deg = -1.0;
         assert_eq!(s.validate().unwrap_err().name, "model_settings.rigid.render.column_deg");
     }
