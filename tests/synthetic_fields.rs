@@ -27,19 +27,13 @@ fn worst_range_error_mm(cloud: &Cloud) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The engine's synthetic sweeps (no originals) from the scans `inputs`, upsampled ×`factor` by `kind` with the
-/// default settings.
-fn upsampled<'a>(
-    inputs: impl IntoIterator<Item = &'a Cloud>,
-    factor: u32,
-    kind: ModelKind,
-    fill_edges: bool,
-) -> Vec<Output> {
-    upsampled_with(inputs, factor, ModelConfig { kind, settings: ModelSettings::default() }, fill_edges)
+/// A model with the library's default settings.
+fn defaults(kind: ModelKind) -> ModelConfig {
+    ModelConfig { kind, settings: ModelSettings::default() }
 }
 
-/// [`upsampled`] by `model`.
-fn upsampled_with<'a>(
+/// The engine's synthetic sweeps (no originals) from the scans `inputs`, upsampled ×`factor` by `model`.
+fn upsampled<'a>(
     inputs: impl IntoIterator<Item = &'a Cloud>,
     factor: u32,
     model: ModelConfig,
@@ -73,13 +67,13 @@ fn ouster_range_equals_the_point_norm_in_synthetic_sweeps() {
     // The real-time NeuroGauss too: its blend, ground re-cast and moving objects move points after the warp.
     let realtime = lidar_upsampler::demo::realtime_settings().unwrap();
     let models = [
-        ModelConfig { kind: ModelKind::Rigid, settings: ModelSettings::default() },
-        ModelConfig { kind: ModelKind::Nearest, settings: ModelSettings::default() },
+        defaults(ModelKind::Rigid),
+        defaults(ModelKind::Nearest),
         ModelConfig { kind: ModelKind::Neurogauss, settings: realtime },
     ];
     for model in models {
         let kind = model.kind;
-        let synthetic = upsampled_with(scans.iter().step_by(3), 3, model, true);
+        let synthetic = upsampled(scans.iter().step_by(3), 3, model, true);
         assert_eq!(synthetic.len(), 2 * 3, "{kind:?}: two per interval, three intervals");
         for out in &synthetic {
             assert_eq!(out.kind, OutputKind::Synthetic);
@@ -153,7 +147,7 @@ fn kitti_ring_names_the_beam_of_the_ray_each_synthetic_point_lies_on() {
         let share = right as f64 / truth.len() as f64;
         assert!(share >= 0.98, "{share:.4} of a real scan's points get their own beam");
     }
-    let synthetic = upsampled(scans.iter().step_by(2), 2, ModelKind::Rigid, false);
+    let synthetic = upsampled(scans.iter().step_by(2), 2, defaults(ModelKind::Rigid), false);
     assert!(synthetic.len() >= 4, "{} synthetic scans", synthetic.len());
     for out in &synthetic {
         // The withheld real scan at this stamp shows the beams' rays at t: the beam each synthetic point lies on.
@@ -192,7 +186,7 @@ fn simulated_ring_is_the_beam_nearest_in_elevation() {
         })
         .collect();
     // Every scan in, ×3: two synthetic scans per interval.
-    let synthetic = upsampled(&scans, 3, ModelKind::Rigid, true);
+    let synthetic = upsampled(&scans, 3, defaults(ModelKind::Rigid), true);
     assert_eq!(synthetic.len(), 2 * 9);
     let nearest_beam = |p: &[f32; 3]| {
         let elevation = (p[2] as f64).atan2((p[0] as f64).hypot(p[1] as f64)).to_degrees();

@@ -267,8 +267,9 @@ struct Fitted<N> {
 }
 
 impl<N> Fitted<N> {
-    /// The objects of sweep `nearer` that moved on the way to sweep `other`, in `nearer`'s own frame.
-    fn objects_between(&mut self, nearer: usize, other: usize, config: &ObjectMotionConfig) -> &[MovedObject] {
+    /// Where in `objects` the objects of sweep `nearer` that moved on the way to sweep `other` (in `nearer`'s own
+    /// frame) are, found first if they are not there yet.
+    fn objects_between(&mut self, nearer: usize, other: usize, config: &ObjectMotionConfig) -> usize {
         let slot = match self.objects.iter().position(|(pair, _)| *pair == (nearer, other)) {
             Some(slot) => slot,
             None => {
@@ -280,7 +281,7 @@ impl<N> Fitted<N> {
                 self.objects.len() - 1
             }
         };
-        &self.objects[slot].1
+        slot
     }
 }
 
@@ -490,8 +491,8 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                     let objects = &self.config.ego_motion.objects;
                     if objects.enabled {
                         let near_to_sensor = to_sensor * fitted.poses[nearer];
-                        let moved = fitted.objects_between(nearer, other, objects).to_vec();
-                        let raw = &fitted.sweeps[nearer].xyz;
+                        let slot = fitted.objects_between(nearer, other, objects);
+                        let (moved, raw) = (&fitted.objects[slot].1, &fitted.sweeps[nearer].xyz);
                         for object in moved {
                             let shift = object.shift.map(|v| weight as f32 * v);
                             for &i in &object.points {

@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cloud::voxel_key::{voxel_key, voxel_map, VoxelMap};
 use crate::cloud::NearestNeighbors;
+use crate::model::baselines::normal_of;
 
 /// Ground grid cell (m): a point within [`GROUND_BAND`] of the lowest point of its cell's 3 × 3 block is ground.
 pub const GROUND_CELL: f32 = 1.0;
@@ -364,18 +365,7 @@ fn horizontal_normals(other: &Surface, points: &[u32]) -> Vec<Option<[f32; 2]>> 
     let found = tree.k_nearest(&queries, k);
     (0..points.len())
         .map(|q| {
-            let (index, _) = found.row(q);
-            let mut mean = [0.0f64; 3];
-            for &i in index {
-                (0..3).for_each(|c| mean[c] += other[i as usize][c] as f64 / k as f64);
-            }
-            let mut cov = nalgebra::Matrix3::<f64>::zeros();
-            for &i in index {
-                let d = nalgebra::Vector3::from_fn(|c, _| other[i as usize][c] as f64 - mean[c]);
-                cov += d * d.transpose();
-            }
-            let eigen = nalgebra::SymmetricEigen::new(cov);
-            let normal = eigen.eigenvectors.column(eigen.eigenvalues.imin());
+            let normal = normal_of(other, found.row(q).0);
             let horizontal = (normal[0] * normal[0] + normal[1] * normal[1]).sqrt();
             (horizontal > 0.7).then(|| [(normal[0] / horizontal) as f32, (normal[1] / horizontal) as f32])
         })

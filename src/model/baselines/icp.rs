@@ -65,7 +65,8 @@ fn downsample(xyz: &[[f32; 3]], voxel: f32) -> Vec<[f32; 3]> {
     voxel_indices(xyz, voxel).into_iter().map(|i| xyz[i]).collect()
 }
 
-fn normal_of(points: &[[f32; 3]], neighbours: &[u32]) -> Vector3<f64> {
+/// The unit normal of the surface through `points[neighbours]`: the direction of their least spread.
+pub(crate) fn normal_of(points: &[[f32; 3]], neighbours: &[u32]) -> Vector3<f64> {
     let centre =
         neighbours.iter().fold(Vector3::zeros(), |acc, &j| acc + to_vec(&points[j as usize])) / neighbours.len() as f64;
     let mut cov = Matrix3::zeros();

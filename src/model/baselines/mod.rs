@@ -8,6 +8,7 @@ mod rigid;
 mod se3;
 
 pub use ego_motion::EgoMotion;
+pub(crate) use icp::normal_of;
 pub use icp::{IcpConfig, PointToPlaneIcp};
 pub use nearest::NearestSweep;
 pub use rigid::{RigidConfig, RigidEgoMotion};
