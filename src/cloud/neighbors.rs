@@ -107,7 +107,13 @@ impl NearestNeighbors {
         let rows: Vec<_> = queries
             .par_iter()
             .with_min_len((QUERIES_PER_TASK / k).max(1))
-            .map(|q| tree.nearest_n::<SquaredEuclidean>(q, qty))
+            .map(|q| {
+                // kiddo's sorted `nearest_n` keeps its candidates in a sorted vector, a quarter slower than its
+                // heap and one sort of the k found.
+                let mut found = tree.nearest_n_within::<SquaredEuclidean>(q, f32::INFINITY, qty, false);
+                found.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance).then(a.item.cmp(&b.item)));
+                found
+            })
             .collect();
         let mut index = Vec::with_capacity(queries.len() * k);
         let mut sq_dist = Vec::with_capacity(queries.len() * k);

@@ -1,5 +1,10 @@
 //! Integer voxel keys and the hash map they index: a multiplicative hash (SipHash's DoS resistance buys
 //! nothing for voxel keys of our own sweeps and costs a third of a grouping pass).
+//!
+//! Both are on the hot path of every voxel pass over a 100k-point sweep (ICP's downsampling, the shared flow,
+//! the moving-point test, the object grouping), so a key costs one multiply per coordinate and no call: a
+//! `[i32; 3]` is hashed as its length and three words (not twenty byte rounds), and the floor is an integer
+//! conversion (without SSE4.1, `f32::floor` is a call into libm).
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -13,10 +18,19 @@ impl Hasher for VoxelKeyHasher {
         self.0
     }
 
+    /// Four bytes per round: an array of `i32` arrives here as one slice of bytes.
     fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
+        let mut words = bytes.chunks_exact(4);
+        for word in &mut words {
+            self.write_u64(u32::from_ne_bytes([word[0], word[1], word[2], word[3]]) as u64);
+        }
+        for &b in words.remainder() {
             self.write_u64(b as u64);
         }
+    }
+
+    fn write_usize(&mut self, v: usize) {
+        self.write_u64(v as u64);
     }
 
     fn write_i32(&mut self, v: i32) {
@@ -38,5 +52,75 @@ pub fn voxel_map<V>(capacity: usize) -> VoxelMap<V> {
 
 /// The voxel of edge `1 / inverse_edge` holding `p`.
 pub fn voxel_key(p: &[f32; 3], inverse_edge: f32) -> [i32; 3] {
-    p.map(|v| (v * inverse_edge).floor() as i32)
+    p.map(|v| floor_to_i32(v * inverse_edge))
+}
+
+/// `v.floor() as i32` (saturating, NaN to 0) without the call: truncate, then step down where that rounded up.
+fn floor_to_i32(v: f32) -> i32 {
+    let truncated = v as i32;
+    truncated.saturating_sub(i32::from(truncated as f32 > v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::hash::BuildHasher;
+
+    #[test]
+    fn the_floor_is_f32_floor_cast_to_i32() {
+        let values = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            1.999,
+            -1.999,
+            2.0,
+            -2.0,
+            1e-30,
+            -1e-30,
+            123456.7,
+            -123456.7,
+            2.1e9,
+            -2.1e9,
+            3e9,
+            -3e9,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        for v in values {
+            assert_eq!(floor_to_i32(v), v.floor() as i32, "{v}");
+        }
+        for k in -2000..2000 {
+            let v = k as f32 * 0.037;
+            assert_eq!(floor_to_i32(v), v.floor() as i32, "{v}");
+        }
+        assert_eq!(voxel_key(&[0.29, -0.01, 0.61], 1.0 / 0.3), [0, -1, 2]);
+    }
+
+    #[test]
+    fn neighbouring_keys_hash_apart() {
+        // Every key of a 20³ block, and each coordinate alone: no two of them hash alike.
+        let build = BuildHasherDefault::<VoxelKeyHasher>::default();
+        let hash = |key: [i32; 3]| build.hash_one(key);
+        let mut seen = std::collections::HashSet::new();
+        for x in -10..10 {
+            for y in -10..10 {
+                for z in -10..10 {
+                    assert!(seen.insert(hash([x, y, z])), "{x} {y} {z}");
+                }
+            }
+        }
+        // The map itself: every key found again with its own value.
+        let mut map = voxel_map::<i32>(0);
+        for k in 0..1000 {
+            map.insert([k, -k, k / 7], k);
+        }
+        assert!((0..1000).all(|k| map[&[k, -k, k / 7]] == k));
+    }
 }

@@ -54,7 +54,7 @@ use super::blend::{blend_towards, blend_towards_registered};
 use super::flow::FlowNetwork;
 use super::ground_rays::{recast_ground, GroundRaysConfig};
 use super::losses::{LossConfig, WindowLosses};
-use super::moving_points::{moving_points, MovingPointsConfig};
+use super::moving_points::{MovingPointsConfig, MovingPointsTest};
 use super::object_motion::{moved_objects, MovedObject, ObjectMotionConfig};
 use super::output::moved_sweep;
 use super::shared_flow::shared_flow;
@@ -291,12 +291,15 @@ pub struct LearnedModel<N: FlowNetwork> {
     config: FitConfig,
     make: Box<dyn Fn(u64) -> N + Send>,
     ego: EgoMotion,
+    moving: MovingPointsTest,
     fitted: Option<Fitted<N>>,
 }
 
 impl<N: FlowNetwork> LearnedModel<N> {
     pub fn new(name: &'static str, config: FitConfig, make: impl Fn(u64) -> N + Send + 'static) -> Self {
-        Self { name, config, make: Box::new(make), ego: EgoMotion::new(config.ego_motion.icp), fitted: None }
+        let (ego, moving) =
+            (EgoMotion::new(config.ego_motion.icp), MovingPointsTest::new(config.ego_motion.moving_points));
+        Self { name, config, make: Box::new(make), ego, moving, fitted: None }
     }
 
     pub fn config(&self) -> &FitConfig {
@@ -398,7 +401,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         };
         let moving_config = self.config.ego_motion.moving_points;
         let moving =
-            (self.config.ego_motion.enabled && moving_config.enabled).then(|| moving_points(&common, &moving_config));
+            (self.config.ego_motion.enabled && moving_config.enabled).then(|| self.moving.window(window, &poses));
         // With the moving-point test the network sees only what moved; a window where something moved in too
         // few places has nothing to fit, and no residual is applied.
         let sources: &Vec<Vec<[f32; 3]>> = moving.as_ref().map_or(&common, |m| &m.samples);
@@ -529,6 +532,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
     fn reset(&mut self) {
         self.fitted = None;
         self.ego.reset();
+        self.moving.reset();
     }
 
     fn set_window_poses(&mut self, poses: Option<[Isometry3<f64>; 4]>) {

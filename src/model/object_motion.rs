@@ -11,7 +11,7 @@
 //!    ground (the ground grid is the two sweeps' together); at most [`MAX_CANDIDATES`] per sweep pair, those with
 //!    the most changed voxels.
 //! 3. A candidate is registered onto the other sweep's points above the ground: a horizontal shift, point to plane on the steep surfaces' horizontal normals, over a shrinking
-//!    correspondence radius ([`RADII`]). Point to point would not do: a car's side fixes no shift along itself,
+//!    correspondence radius ([`RADII`]; a radius whose step has settled to [`SETTLED`] gives way to the next). Point to point would not do: a car's side fixes no shift along itself,
 //!    and its ring samples pull the shift back to where they were; the front and back fix it. Roofs and bonnets
 //!    have no steep normal and are left out of the fit.
 //! 4. The shift is kept when it is at least [`ObjectMotionConfig::min_shift`], at most
@@ -52,6 +52,9 @@ pub const MIN_OBJECT_POINTS: usize = 20;
 pub const SAMPLE_POINTS: usize = 256;
 /// Correspondence radii (m) of the registration's iterations, widest first; the last one scores it.
 pub const RADII: [f32; 16] = [2.5, 2.5, 2.0, 2.0, 1.5, 1.5, 1.0, 1.0, 0.7, 0.7, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5];
+
+/// A registration step shorter than this (m) has settled at its radius: the next radius follows at once.
+pub const SETTLED: f32 = 0.002;
 
 /// Settings of the per-object motion.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -314,7 +317,9 @@ fn register(xyz: &[[f32; 3]], points: &[u32], other: &Surface, config: &ObjectMo
     let mut normals: std::collections::HashMap<u32, Option<[f32; 2]>> = Default::default();
     let before = cost([0.0, 0.0]);
     let mut shift = [0.0f32; 2];
-    for radius in RADII {
+    let mut step = 0;
+    while step < RADII.len() {
+        let radius = RADII[step];
         let moved = shifted(shift);
         let found = other.tree.nearest(&moved);
         let mut missing: Vec<u32> = found.index.iter().copied().filter(|j| !normals.contains_key(j)).collect();
@@ -344,8 +349,16 @@ fn register(xyz: &[[f32; 3]], points: &[u32], other: &Surface, config: &ObjectMo
         let epsilon = 1e-2 * n as f64;
         let (a00, a01, a11) = (a[0] + epsilon, a[1], a[2] + epsilon);
         let det = a00 * a11 - a01 * a01;
-        shift[0] += ((a11 * b[0] - a01 * b[1]) / det) as f32;
-        shift[1] += ((a00 * b[1] - a01 * b[0]) / det) as f32;
+        let delta = [((a11 * b[0] - a01 * b[1]) / det) as f32, ((a00 * b[1] - a01 * b[0]) / det) as f32];
+        shift[0] += delta[0];
+        shift[1] += delta[1];
+        // Settled at this radius: on to the next smaller one (done at the last).
+        step += 1;
+        if delta[0].hypot(delta[1]) < SETTLED {
+            while step < RADII.len() && RADII[step] >= radius {
+                step += 1;
+            }
+        }
     }
     let length = (shift[0] * shift[0] + shift[1] * shift[1]).sqrt();
     let after = cost(shift);

@@ -5,7 +5,7 @@
 //! distance (wide for the first iterations, then tight), weights the pair with a Cauchy kernel, and solves the
 //! linearised 6×6 normal equations of Σ w (n·(Tp − q))² for a twist applied on the left.
 
-use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, SymmetricEigen, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
 use rayon::prelude::*;
 
 use super::se3::se3_exp;
@@ -74,9 +74,46 @@ pub(crate) fn normal_of(points: &[[f32; 3]], neighbours: &[u32]) -> Vector3<f64>
         let d = to_vec(&points[j as usize]) - centre;
         cov += d * d.transpose();
     }
-    let eig = SymmetricEigen::new(cov);
-    let smallest = eig.eigenvalues.imin();
-    eig.eigenvectors.column(smallest).into_owned()
+    least_spread_axis(&cov)
+}
+
+/// The unit eigenvector of the smallest eigenvalue of the symmetric `cov`, in closed form: the eigenvalues from
+/// the characteristic cubic (trigonometric solution), then the eigenvector as the longest cross product of two
+/// rows of `cov − λ I`. An iterative solver (nalgebra's `SymmetricEigen`) costs ~10× as much, and a sweep's
+/// normals are a third of preparing an ICP target. Where the smallest eigenvalue is (near) double — points on a
+/// line, or all at one spot — every direction across the line is as good, and one of them is returned.
+fn least_spread_axis(cov: &Matrix3<f64>) -> Vector3<f64> {
+    let off = cov[(0, 1)].powi(2) + cov[(0, 2)].powi(2) + cov[(1, 2)].powi(2);
+    let diagonal = Vector3::new(cov[(0, 0)], cov[(1, 1)], cov[(2, 2)]);
+    let scale = diagonal.abs().max().max(off.sqrt());
+    if !(scale > 0.0 && scale.is_finite() && off.is_finite() && cov.trace().is_finite()) {
+        // No spread at all (or not finite): no direction is better than another.
+        return Vector3::z();
+    }
+    if off <= 1e-30 * scale * scale {
+        // Diagonal: the axis of the smallest diagonal entry.
+        return Vector3::ith(diagonal.imin(), 1.0);
+    }
+    let mean = cov.trace() / 3.0;
+    let shifted = cov - Matrix3::identity() * mean;
+    let p = ((shifted.norm_squared()) / 6.0).sqrt();
+    let half_det = (shifted / p).determinant() / 2.0;
+    let phi = half_det.clamp(-1.0, 1.0).acos() / 3.0;
+    let smallest = mean + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    let m = cov - Matrix3::identity() * smallest;
+    let rows = [m.row(0).transpose(), m.row(1).transpose(), m.row(2).transpose()];
+    let crosses = [rows[0].cross(&rows[1]), rows[0].cross(&rows[2]), rows[1].cross(&rows[2])];
+    let best = crosses.iter().max_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared())).expect("three");
+    if best.norm_squared() > 1e-20 * scale.powi(4) {
+        return best.normalize();
+    }
+    // A double smallest eigenvalue: any direction across the longest row (the largest eigenvalue's axis).
+    let row = rows.iter().max_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared())).expect("three");
+    if row.norm_squared() <= 1e-30 * scale * scale {
+        return Vector3::z();
+    }
+    let least_aligned = Vector3::ith(row.iamin(), 1.0);
+    row.cross(&least_aligned).normalize()
 }
 
 fn to_vec(p: &[f32; 3]) -> Vector3<f64> {
@@ -170,7 +207,33 @@ impl PointToPlaneIcp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Translation3, UnitQuaternion};
+    use nalgebra::{SymmetricEigen, Translation3, UnitQuaternion};
+
+    #[test]
+    fn the_least_spread_axis_is_the_iterative_solvers_smallest_eigenvector() {
+        // Covariances R diag(l) Rᵀ of many rotations and spreads: surfaces (one small eigenvalue), edges, blobs.
+        let mut worst: f64 = 1.0;
+        for i in 0..500 {
+            let t = i as f64;
+            let rotation = UnitQuaternion::from_euler_angles(0.37 * t, 1.3 * t.sin(), 0.11 * t * t);
+            let spreads = [1.0 + (0.7 * t).sin().abs() * 4.0, 0.3 + (1.1 * t).cos().abs(), 1e-4 * (i % 7) as f64];
+            let r = rotation.to_rotation_matrix().into_inner();
+            let cov = r * Matrix3::from_diagonal(&Vector3::from(spreads)) * r.transpose();
+            let eig = SymmetricEigen::new(cov);
+            let truth = eig.eigenvectors.column(eig.eigenvalues.imin()).into_owned();
+            let axis = least_spread_axis(&cov);
+            assert!((axis.norm() - 1.0).abs() < 1e-9);
+            worst = worst.min(axis.dot(&truth).abs());
+        }
+        assert!(worst > 1.0 - 1e-9, "worst |cos| {worst}");
+        // Degenerate cases: a diagonal matrix, a line (double zero eigenvalue), zero, not finite.
+        assert_eq!(least_spread_axis(&Matrix3::from_diagonal(&Vector3::new(2.0, 0.5, 1.0))), Vector3::y());
+        let line = Vector3::new(1.0, 2.0, 2.0) / 3.0;
+        let across = least_spread_axis(&(line * line.transpose()));
+        assert!(across.dot(&line).abs() < 1e-9 && (across.norm() - 1.0).abs() < 1e-9, "{across:?}");
+        assert_eq!(least_spread_axis(&Matrix3::zeros()), Vector3::z());
+        assert!(least_spread_axis(&Matrix3::repeat(f64::NAN)).iter().all(|v| v.is_finite()));
+    }
 
     /// A corner of a room: floor and two walls, sampled on a grid (a shape that pins all six degrees of freedom).
     fn room() -> Vec<[f32; 3]> {
