@@ -306,29 +306,42 @@ impl<N: FlowNetwork> LearnedModel<N> {
         &self.config
     }
 
-    /// Frame `source`'s points moved to `stamp` by the fitted flow, in the common frame.
+    /// Frame `source`'s points moved to `stamp` by the fitted flow, in the common frame. With the moving-point
+    /// test only the moving points are evaluated (the others keep their place): a few per cent of a sweep.
     fn warped_points(&mut self, source: usize, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
         let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         let frame_times = fitted.times.frame_times();
         let (t_src, t_dst) = (frame_times[source] as f32, fitted.times.normalised(stamp) as f32);
         let points = &fitted.common[source];
         let network = &mut fitted.network;
-        let flow = shared_flow(points, self.config.predict_voxel, |points| network.predict(points, t_src, t_dst));
         let gate = if self.config.ego_motion.enabled { self.config.ego_motion.residual_gate } else { 0.0 };
         let g2 = gate * gate;
-        let moving = fitted.moving.as_ref().map(|m| &m[source]);
-        Ok(points
-            .iter()
-            .zip(&flow)
-            .enumerate()
-            .map(|(i, (p, f))| {
-                if moving.is_some_and(|m| !m[i]) || f[0] * f[0] + f[1] * f[1] + f[2] * f[2] < g2 {
-                    *p
-                } else {
-                    [p[0] + f[0], p[1] + f[1], p[2] + f[2]]
+        let moved = |p: &[f32; 3], f: &[f32; 3]| {
+            if f[0] * f[0] + f[1] * f[1] + f[2] * f[2] < g2 {
+                *p
+            } else {
+                [p[0] + f[0], p[1] + f[1], p[2] + f[2]]
+            }
+        };
+        let voxel = self.config.predict_voxel;
+        match fitted.moving.as_ref().map(|m| &m[source]) {
+            Some(mask) => {
+                let indices: Vec<usize> = (0..points.len()).filter(|&i| mask[i]).collect();
+                let mut out = points.clone();
+                if !indices.is_empty() {
+                    let subset: Vec<[f32; 3]> = indices.iter().map(|&i| points[i]).collect();
+                    let flow = shared_flow(&subset, voxel, |p| network.predict(p, t_src, t_dst));
+                    for (&i, f) in indices.iter().zip(&flow) {
+                        out[i] = moved(&points[i], f);
+                    }
                 }
-            })
-            .collect())
+                Ok(out)
+            }
+            None => {
+                let flow = shared_flow(points, voxel, |p| network.predict(p, t_src, t_dst));
+                Ok(points.iter().zip(&flow).map(|(p, f)| moved(p, f)).collect())
+            }
+        }
     }
 
     /// The map from the common frame into the sensor frame at `stamp` (the pose interpolated on SE(3) between

@@ -183,4 +183,53 @@ mod tests {
         let truth: Vec<[f32; 3]> = window[1].xyz.iter().map(|p| [p[0] - 0.15, p[1], p[2]]).collect();
         assert!(chamfer(&plain.xyz, &truth) > 10.0 * chamfer(&predicted.xyz, &truth));
     }
+    /// With the moving-point test the residual is applied only to what moved: the static room is exactly where
+    /// ego-motion puts it even with no gate, and the moving box gets the network's residual.
+    #[test]
+    fn only_the_moving_points_get_the_residual() {
+        // The room, and a 2 m × 1 m board 2 m out that moves 3 m per sweep along x (the sensor 0.3 m).
+        let sweep = |k: i64| {
+            let mut cloud = room_sweep(k);
+            for a in 0..20 {
+                for b in 0..10 {
+                    cloud.xyz.push([3.0 * k as f32 - 0.3 * k as f32 + a as f32 * 0.1, 2.0, -1.0 + b as f32 * 0.1]);
+                }
+            }
+            cloud
+        };
+        let window: Vec<Cloud> = (0..4).map(sweep).collect();
+        let mut model = neuralpci(NeuralPciConfig {
+            width: 16,
+            fit: FitConfig {
+                iterations: 20,
+                fit_points: 512,
+                assembly: Assembly::Nearest,
+                ego_motion: crate::model::fit::EgoMotionConfig {
+                    enabled: true,
+                    residual_gate: 0.0,
+                    icp: crate::model::baselines::IcpConfig { voxel: 0.2, ..Default::default() },
+                    moving_points: crate::model::moving_points::MovingPointsConfig {
+                        enabled: true,
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                },
+                ..FitConfig::default()
+            },
+        });
+        model.fit(&window).unwrap();
+        let predicted = model.predict(crate::cloud::Time::from_nanos(140_000_000)).unwrap();
+        let room = window[1].len() - 200;
+        let error = |p: &[f32; 3], q: &[f32; 3]| {
+            ((p[0] - 0.12 - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        };
+        for (p, q) in window[1].xyz[..room].iter().zip(&predicted.xyz[..room]) {
+            assert!(error(p, q) < 0.02, "static {p:?} → {q:?}");
+        }
+        // The board's points: the network's residual (whatever it learned in 20 steps) moved them off ego-motion's
+        // place.
+        let moved =
+            window[1].xyz[room..].iter().zip(&predicted.xyz[room..]).filter(|(p, q)| error(p, q) > 0.02).count();
+        assert!(moved > 100, "{moved} of 200 board points carry a residual");
+    }
 }
