@@ -307,7 +307,8 @@ impl<N: FlowNetwork> LearnedModel<N> {
     }
 
     /// Frame `source`'s points moved to `stamp` by the fitted flow, in the common frame. With the moving-point
-    /// test only the moving points are evaluated (the others keep their place): a few per cent of a sweep.
+    /// test only the moving points are evaluated (the others keep their place): a few per cent of a sweep. Their
+    /// voxels share the flow of their first moving point (before, of their first point, moving or not).
     fn warped_points(&mut self, source: usize, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
         let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         let frame_times = fitted.times.frame_times();
@@ -541,7 +542,8 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         }
     }
 
-    /// Drops the fitted network, so the next fit starts from a fresh one even with `warm_start`.
+    /// Drops the fitted network, so the next fit starts from a fresh one even with `warm_start`, and the kept
+    /// registrations and moving-point tests.
     fn reset(&mut self) {
         self.fitted = None;
         self.ego.reset();

@@ -5,8 +5,10 @@
 //! The sweeps are grouped into voxels of `voxel` (m); a voxel of sweep k is moving when its representative
 //! point lies farther than `threshold` (m; and than `range_share` of its range, for the sparse far field) from
 //! the nearest representative of each neighbouring sweep (k − 1 and k + 1 where they exist). Each sweep is
-//! grouped in its own frame, and its voxels and each pair's test are kept from window to window
-//! ([`MovingPointsTest`]).
+//! grouped in its own frame, its range measured from its own sensor, and its representatives moved into the
+//! neighbour's frame by the window's poses; the voxels and each pair's test are kept from window to window
+//! ([`MovingPointsTest`]). (Before, the sweeps were grouped in the window's common frame, the first sweep's, and
+//! ranges measured from its sensor: the same test, cut on another grid.)
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -47,24 +49,25 @@ pub const KEPT_SWEEPS: usize = 8;
 /// Sweep pairs whose test is kept (a window tests six directed pairs, of which two are new).
 pub const KEPT_PAIRS: usize = 16;
 
-/// A sweep's identity across windows: its stamp, its size and three of its points (a cache keyed by the stamp
-/// alone would take a different sweep with a reused stamp for the old one).
+/// A sweep's identity across windows: its stamp, its size and a fingerprint of all its coordinates (a cache keyed
+/// by the stamp alone would take a different sweep with a reused stamp for the old one; a few probed points would
+/// not tell organised clouds apart, whose no-return pixels sit at the origin). The fingerprint costs well under a
+/// millisecond per 100k points, against the tens a sweep's voxels cost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct SweepKey {
     stamp: Time,
     len: usize,
-    probe: [[u32; 3]; 3],
+    fingerprint: u64,
 }
 
 impl SweepKey {
     fn of(sweep: &Cloud) -> Self {
-        let xyz = &sweep.xyz;
-        let bits = |i: usize| xyz.get(i).map_or([0; 3], |p| p.map(f32::to_bits));
-        Self {
-            stamp: sweep.stamp,
-            len: xyz.len(),
-            probe: [bits(0), bits(xyz.len() / 2), bits(xyz.len().wrapping_sub(1))],
-        }
+        let fingerprint = sweep
+            .xyz
+            .iter()
+            .flatten()
+            .fold(0u64, |h, v| (h.rotate_left(5) ^ v.to_bits() as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        Self { stamp: sweep.stamp, len: sweep.xyz.len(), fingerprint }
     }
 }
 
@@ -277,8 +280,11 @@ mod tests {
         for first in 0..9 {
             let window = &sweeps[first..first + 4];
             let found = kept.window(window, &poses(first, 0.4));
+            // The first window tests its six directed pairs; each later one two more (the newest sweep and the
+            // one before it, both ways), until the bound.
+            assert_eq!(kept.pairs.len(), (6 + 2 * first).min(KEPT_PAIRS), "window {first}");
+            assert_eq!(kept.sweeps.len(), (4 + first).min(KEPT_SWEEPS), "window {first}");
             if first > 0 {
-                // One new sweep; two new directed pairs (the newest and the one before it, both ways).
                 let newest = SweepKey::of(&window[3]);
                 assert_eq!(kept.sweeps.iter().filter(|(k, _)| *k == newest).count(), 1);
             }

@@ -6,14 +6,15 @@
 //!    lowest point of their 1 m ground cell's 3 × 3 block are grouped into objects: voxels of
 //!    [`ObjectMotionConfig::voxel`] that touch (26-connected). Groups wider than
 //!    [`ObjectMotionConfig::max_extent`] are structure (walls, hedges), not objects.
-//! 2. An object is a candidate when one of its voxels (its first point) lies farther than [`ObjectMotionConfig::changed`] (or
-//!    [`RANGE_SHARE`] of its range: the far field's rings are sparse) from the other sweep's points above the
-//!    ground (the ground grid is the two sweeps' together); at most [`MAX_CANDIDATES`] per sweep pair, those with
-//!    the most changed voxels.
-//! 3. A candidate is registered onto the other sweep's points above the ground: a horizontal shift, point to plane on the steep surfaces' horizontal normals, over a shrinking
-//!    correspondence radius ([`RADII`]; a radius whose step has settled to [`SETTLED`] gives way to the next). Point to point would not do: a car's side fixes no shift along itself,
-//!    and its ring samples pull the shift back to where they were; the front and back fix it. Roofs and bonnets
-//!    have no steep normal and are left out of the fit.
+//! 2. An object is a candidate when one of its voxels (its first point) lies farther than
+//!    [`ObjectMotionConfig::changed`] (or [`RANGE_SHARE`] of its range: the far field's rings are sparse) from the
+//!    other sweep's points above the ground (the ground grid is the two sweeps' together); at most
+//!    [`MAX_CANDIDATES`] per sweep pair, those with the most changed voxels.
+//! 3. A candidate is registered onto the other sweep's points above the ground: a horizontal shift, point to plane
+//!    on the steep surfaces' horizontal normals, over a shrinking correspondence radius ([`RADII`]; once a step is
+//!    shorter than [`SETTLED`], the rest of that radius's iterations are skipped). Point to point would not do: a
+//!    car's side fixes no shift along itself, and its ring samples pull the shift back to where they were; the
+//!    front and back fix it. Roofs and bonnets have no steep normal and are left out of the fit.
 //! 4. The shift is kept when it is at least [`ObjectMotionConfig::min_shift`], at most
 //!    [`ObjectMotionConfig::max_shift`], and brings the object's mean squared distance to the other sweep
 //!    (truncated at the last radius) to at most [`ObjectMotionConfig::accept_ratio`] of what it was. A parked

@@ -81,7 +81,8 @@ pub(crate) fn normal_of(points: &[[f32; 3]], neighbours: &[u32]) -> Vector3<f64>
 /// the characteristic cubic (trigonometric solution), then the eigenvector as the longest cross product of two
 /// rows of `cov − λ I`. An iterative solver (nalgebra's `SymmetricEigen`) costs ~10× as much, and a sweep's
 /// normals are a third of preparing an ICP target. Where the smallest eigenvalue is (near) double — points on a
-/// line, or all at one spot — every direction across the line is as good, and one of them is returned.
+/// line — every direction across the line is as good, and one of them is returned; with no spread at all (all
+/// points at one spot) or a matrix that is not finite, z (nalgebra gave x for the zero matrix).
 fn least_spread_axis(cov: &Matrix3<f64>) -> Vector3<f64> {
     let off = cov[(0, 1)].powi(2) + cov[(0, 2)].powi(2) + cov[(1, 2)].powi(2);
     let diagonal = Vector3::new(cov[(0, 0)], cov[(1, 1)], cov[(2, 2)]);
