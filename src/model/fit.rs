@@ -266,23 +266,22 @@ struct Fitted<N> {
     objects: Vec<((usize, usize), Vec<MovedObject>)>,
 }
 
-impl<N> Fitted<N> {
-    /// Where in `objects` the objects of sweep `nearer` that moved on the way to sweep `other` (in `nearer`'s own
-    /// frame) are, found first if they are not there yet.
-    fn objects_between(&mut self, nearer: usize, other: usize, config: &ObjectMotionConfig) -> usize {
-        let slot = match self.objects.iter().position(|(pair, _)| *pair == (nearer, other)) {
-            Some(slot) => slot,
-            None => {
-                let other_to_near = self.poses[nearer].inverse() * self.poses[other];
-                let other_points: Vec<[f32; 3]> =
-                    self.sweeps[other].xyz.iter().map(|p| transform_point(&other_to_near, p)).collect();
-                let found = moved_objects(&self.sweeps[nearer].xyz, &other_points, config);
-                self.objects.push(((nearer, other), found));
-                self.objects.len() - 1
-            }
-        };
-        slot
+/// Where in `cache` the objects of sweep `nearer` that moved on the way to sweep `other` (in `nearer`'s own
+/// frame) are, found first if they are not there yet.
+fn objects_between(
+    cache: &mut Vec<((usize, usize), Vec<MovedObject>)>,
+    sweeps: &[Cloud],
+    poses: &[Isometry3<f64>; 4],
+    (nearer, other): (usize, usize),
+    config: &ObjectMotionConfig,
+) -> usize {
+    if let Some(slot) = cache.iter().position(|(pair, _)| *pair == (nearer, other)) {
+        return slot;
     }
+    let other_to_near = poses[nearer].inverse() * poses[other];
+    let other_points: Vec<[f32; 3]> = sweeps[other].xyz.iter().map(|p| transform_point(&other_to_near, p)).collect();
+    cache.push(((nearer, other), moved_objects(&sweeps[nearer].xyz, &other_points, config)));
+    cache.len() - 1
 }
 
 /// A learned model as a [`SceneModel`]: a fresh network per window (from `make`), fitted by [`fit_network`].
@@ -490,27 +489,40 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 let mut xyz = self.to_sensor_frame(warped, stamp)?;
                 let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs();
                 if weight > 0.0 && self.config.ego_motion.enabled {
-                    // Ego-motion first: blend towards the other sweep as registered (rigid's blend: a
-                    // nearest-neighbour scene flow), through its own k-d tree — no second network prediction.
                     let to_sensor = self.to_sensor_at(stamp)?;
-                    let radius = self.config.blend_radius;
+                    let (radius, ground, objects) = (
+                        self.config.blend_radius,
+                        &self.config.ego_motion.ground_rays,
+                        &self.config.ego_motion.objects,
+                    );
                     let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
-                    let other_to_sensor = to_sensor * fitted.poses[other];
-                    let raw = &fitted.sweeps[other].xyz;
-                    let tree = fitted.trees[other].get_or_insert_with(|| crate::cloud::NearestNeighbors::new(raw));
-                    xyz = blend_towards_registered(&xyz, tree, raw, &other_to_sensor, weight as f32, radius);
-                    // Then the ground along the nearer sweep's own rays.
-                    let ground = &self.config.ego_motion.ground_rays;
-                    if ground.enabled {
-                        recast_ground(&mut xyz, &fitted.sweeps[nearer].xyz, raw, &other_to_sensor, ground);
-                    }
+                    let Fitted { sweeps, poses, trees, objects: found, .. } = fitted;
+                    let other_to_sensor = to_sensor * poses[other];
+                    // The blend and the ground re-cast, and beside them (they read only the raw sweeps and their
+                    // poses) the objects that moved: the sequential parts of each (k-d tree builds, grouping)
+                    // overlap the other's parallel ones.
+                    let (blended, slot) = rayon::join(
+                        || {
+                            // Ego-motion first: blend towards the other sweep as registered (rigid's blend: a
+                            // nearest-neighbour scene flow), through its own k-d tree — no second network prediction.
+                            let raw = &sweeps[other].xyz;
+                            let tree = trees[other].get_or_insert_with(|| crate::cloud::NearestNeighbors::new(raw));
+                            let mut xyz =
+                                blend_towards_registered(&xyz, tree, raw, &other_to_sensor, weight as f32, radius);
+                            // Then the ground along the nearer sweep's own rays.
+                            if ground.enabled {
+                                recast_ground(&mut xyz, &sweeps[nearer].xyz, raw, &other_to_sensor, ground);
+                            }
+                            xyz
+                        },
+                        || objects.enabled.then(|| objects_between(found, sweeps, poses, (nearer, other), objects)),
+                    );
+                    xyz = blended;
                     // Last, the objects that moved, each by its share of its own shift.
-                    let objects = &self.config.ego_motion.objects;
-                    if objects.enabled {
-                        let near_to_sensor = to_sensor * fitted.poses[nearer];
-                        let slot = fitted.objects_between(nearer, other, objects);
-                        let (moved, raw) = (&fitted.objects[slot].1, &fitted.sweeps[nearer].xyz);
-                        for object in moved {
+                    if let Some(slot) = slot {
+                        let near_to_sensor = to_sensor * poses[nearer];
+                        let raw = &sweeps[nearer].xyz;
+                        for object in &found[slot].1 {
                             let shift = object.shift.map(|v| weight as f32 * v);
                             for &i in &object.points {
                                 let p = raw[i as usize];
