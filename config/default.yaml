@@ -81,11 +81,18 @@
           # Farthest (m) a re-cast point may land from where ego-motion put it.
           max_shift: 2.0
         render:
-          # Scan-pattern rendering (src/model/render.rs): the nearer sweep's own rays from the pose at t, each
-          # given the range where it meets the moved sweep. Off: on the replay protocol it loses on PandaSet
-          # (×2 CD 0.0864 / F 0.894 against 0.0780 / 0.901) and is even on KITTI-360 (0.0659 / 0.813 against
-          # 0.0653 / 0.808).
-          enabled: false
+          # Scan-pattern rendering of the far field (src/model/render.rs, render_far): each point moved to
+          # at least min_range (m) from the sensor is replaced by where its own ray (its direction in its own frame)
+          # meets the far field of the moved sweep at t, unless that lies more than max_shift (m) from it. Far out
+          # a moved sweep's samples sit between the rays the sensor fires at t; rendered, they lie on them. Replay
+          # ×2, F@0.1 m: PandaSet rigid 0.902 → 0.907, real-time NeuroGauss 0.914 → 0.918 (CD unchanged);
+          # KITTI-360 and Ouster unchanged. Rendering every ray (min_range 0, rigid only: rays that meet
+          # nothing are dropped) loses on PandaSet (×2 CD 0.0836 / F 0.895 against 0.0763 / 0.902).
+          enabled: true
+          # Horizontal range (m) from which the rays are rendered (0: every ray, rigid only).
+          min_range: 40.0
+          # Farthest (m) a rendered point may lie from the moved point (farther: another surface, kept as moved).
+          max_shift: 0.3
 
     # ---- node (src/ros; the offline tools ignore these) ------------------------------------------------------
     # Several LiDARs in one node: their input topics, e.g. [/lidar/front/points, /lidar/rear/points]. Each has

@@ -189,3 +189,36 @@ fn objects_that_moved_move_as_wholes_on_pandaset() {
         with["f10_mean"]
     );
 }
+
+/// The far field rendered along the sensor's own rays (`render_far`) in the rigid default, on PandaSet at 5 Hz
+/// (all 19 withheld sweeps). While the ego car stands (withheld sweeps 1–25) a moved sweep's far samples already
+/// lie on the rays and little changes; once it drives (27–37) they sit between them, and rendering raises the
+/// F-score in each of those six intervals (measured +0.006…+0.023; README: mean 0.902 → 0.907), the CD no worse.
+#[test]
+fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::data("pandaset-002");
+    let off = dir.path().join("off.yaml");
+    std::fs::write(&off, disabled("config/default.yaml", "        render:\n")).unwrap();
+    let run = |config: &str, name: &str| replay(&bag, "/pandar64/points", config, 19, &dir.path().join(name));
+    let (with, without) = (run("config/default.yaml", "on.json"), run(off.to_str().unwrap(), "off.json"));
+    let (on, off) = (with["per_interval"].as_array().unwrap(), without["per_interval"].as_array().unwrap());
+    assert_eq!(on.len(), 19);
+    let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
+    for (a, b) in on.iter().zip(off) {
+        eprintln!("interval {}: F {} → {}", a["truth_index"], b["f10"], a["f10"]);
+        if a["truth_index"].as_u64().unwrap() >= 27 {
+            assert!(
+                value(a, "f10") > value(b, "f10") + 0.004,
+                "interval {}: F {} → {}",
+                a["truth_index"],
+                b["f10"],
+                a["f10"]
+            );
+        }
+    }
+    let (f_on, f_off) = (value(&with, "f10_mean"), value(&without, "f10_mean"));
+    assert!(f_on > f_off + 0.003, "F {f_off} → {f_on}");
+    let (cd_on, cd_off) = (value(&with, "cd_mean"), value(&without, "cd_mean"));
+    assert!(cd_on < cd_off + 0.0002, "CD {cd_off} → {cd_on}");
+}

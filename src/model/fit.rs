@@ -57,6 +57,7 @@ use super::losses::{LossConfig, WindowLosses};
 use super::moving_points::{MovingPointsConfig, MovingPointsTest};
 use super::object_motion::{moved_objects, MovedObject, ObjectMotionConfig};
 use super::output::moved_sweep;
+use super::render::{render_far, RenderConfig};
 use super::shared_flow::shared_flow;
 use super::trajectory::{snap, Snap, Trajectories};
 use super::{check_window, FitReport, ModelError, SceneModel, WindowTimes};
@@ -95,6 +96,9 @@ pub struct EgoMotionConfig {
     pub ground_rays: GroundRaysConfig,
     /// Move the objects that moved as wholes, one shift each ([`crate::model::object_motion`]).
     pub objects: ObjectMotionConfig,
+    /// Render the far field of a `blended` sweep along the nearer sweep's own rays, first
+    /// ([`crate::model::render::render_far`]; `min_range` must be above 0: the sweep keeps every point).
+    pub render: RenderConfig,
 }
 
 impl Default for EgoMotionConfig {
@@ -106,6 +110,7 @@ impl Default for EgoMotionConfig {
             moving_points: Default::default(),
             ground_rays: Default::default(),
             objects: Default::default(),
+            render: Default::default(),
         }
     }
 }
@@ -487,6 +492,11 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 // The points first, then the sweep: its geometric fields follow the final positions.
                 let warped = self.warped_points(nearer, stamp)?;
                 let mut xyz = self.to_sensor_frame(warped, stamp)?;
+                let render = &self.config.ego_motion.render;
+                if self.config.ego_motion.enabled && render.enabled {
+                    let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
+                    xyz = render_far(&fitted.sweeps[nearer].xyz, &xyz, render);
+                }
                 let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs();
                 if weight > 0.0 && self.config.ego_motion.enabled {
                     let to_sensor = self.to_sensor_at(stamp)?;

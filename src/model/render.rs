@@ -17,6 +17,12 @@
 //! they are two surfaces, and the one nearer in angle wins (which also stops the interpolation between adjacent
 //! ground rings far out, metres apart in range: the open problem of grazing ground); with only one of them (a ray beyond the scene's
 //! outermost ring), its range along the ray.
+//!
+//! Inside the engine every ray rendered loses to the moved, blended sweep on PandaSet (its deskewed sweeps' rays
+//! do not start at the origin, and near surfaces, the ground above all, are where occlusion steps and grazing
+//! incidence are). What the configs use is [`render_far`]: only the far field, where a moved sweep's sparse
+//! samples sit between the rays the sensor fires at t, and only where the rendered point stays near the moved
+//! one.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -40,6 +46,14 @@ pub struct RenderConfig {
     pub edge_min: f32,
     /// Interpolate between the points above and below (false: the nearest point in angle, along the ray).
     pub interpolate: bool,
+    /// Render only the far field: the rays whose moved point lies at least this far (m, horizontally) from the
+    /// sensor ([`render_far`]); every other ray, and every ray that meets nothing, keeps its moved point, so the
+    /// sweep keeps its points, order and count. 0: render every ray and drop those that meet nothing
+    /// ([`render`]).
+    pub min_range: f32,
+    /// In the far field, a rendered point farther than this (m) from the moved point is another surface (an
+    /// occlusion edge, a gap in the scene): the ray keeps its moved point.
+    pub max_shift: f32,
 }
 
 impl Default for RenderConfig {
@@ -51,6 +65,8 @@ impl Default for RenderConfig {
             edge_ratio: 0.01,
             edge_min: 0.3,
             interpolate: true,
+            min_range: 0.0,
+            max_shift: 0.3,
         }
     }
 }
@@ -68,7 +84,11 @@ impl RenderConfig {
         positive("column_deg", self.column_deg, 10.0)?;
         positive("max_angle_deg", self.max_angle_deg, 45.0)?;
         positive("edge_ratio", self.edge_ratio, 10.0)?;
-        positive("edge_min", self.edge_min, 100.0)
+        positive("edge_min", self.edge_min, 100.0)?;
+        if !(self.min_range.is_finite() && (0.0..=1000.0).contains(&self.min_range)) {
+            return Err(format!("{what}.min_range = {} must lie in [0, 1000]", self.min_range));
+        }
+        positive("max_shift", self.max_shift, 100.0)
     }
 }
 
@@ -234,6 +254,50 @@ pub fn render(rays: &[[f32; 3]], scene: &[[f32; 3]], config: &RenderConfig) -> (
     (kept, xyz)
 }
 
+/// Share of [`RenderConfig::min_range`] from which the scene's points are in the far field's view.
+pub const FAR_SCENE_SHARE: f32 = 0.75;
+
+/// The far field rendered, the rest as it is: `moved` (a real sweep moved to t, in the sensor frame at t) with
+/// each point at least [`RenderConfig::min_range`] from the sensor (horizontally) replaced by where its ray (the
+/// same point of `rays`, the sweep in its own frame) meets the far field of `moved`, unless that lies more than
+/// [`RenderConfig::max_shift`] from it or the ray meets nothing. Far out a moved sweep's samples sit between
+/// the rays the sensor fires at t (at 50 m two firings 0.2° apart are 0.17 m apart): rendered, they lie on them.
+///
+/// Measured on the replay protocol (rigid, `config/default.yaml`, from 40 m, 0.3 m): PandaSet ×2 CD 0.0763 →
+/// 0.0762, F@0.1 m 0.902 → 0.907; ×3 0.0944 → 0.0943, F 0.886 → 0.891; KITTI-360 ×2 0.0556 → 0.0557, F 0.852
+/// either way; Ouster ×3 0.7593 → 0.7600, F 0.749. The real-time NeuroGauss at PandaSet ×2: F 0.914 → 0.918.
+/// Without the shift limit the rare ray that meets another surface costs more than the rest gain (PandaSet ×2
+/// CD 0.0838). With the whole moved sweep as the scene (near points too) F rose less (0.905) and the view cost
+/// 13–17 ms more per sweep.
+pub fn render_far(rays: &[[f32; 3]], moved: &[[f32; 3]], config: &RenderConfig) -> Vec<[f32; 3]> {
+    let (min2, max2) = (config.min_range * config.min_range, config.max_shift * config.max_shift);
+    // A far ray's rendered point lies within `max_shift` of its far moved point: the scene it meets is the far
+    // field (from FAR_SCENE_SHARE of `min_range` on), a fifth of a sweep to bin and sort.
+    let from2 = min2 * FAR_SCENE_SHARE * FAR_SCENE_SHARE;
+    let far: Vec<[f32; 3]> = moved.par_iter().filter(|p| p[0] * p[0] + p[1] * p[1] >= from2).copied().collect();
+    let view = SceneView::new(&far, config.column_deg);
+    moved
+        .par_iter()
+        .zip(rays.par_iter())
+        .with_min_len(1024)
+        .map(|(p, ray)| {
+            if p[0] * p[0] + p[1] * p[1] < min2 {
+                return *p;
+            }
+            let Some(range) = view.range_along(ray, config) else { return *p };
+            let norm = (ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2]).sqrt();
+            let s = range / norm;
+            let q = [ray[0] * s, ray[1] * s, ray[2] * s];
+            let d2 = (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2);
+            if d2 <= max2 {
+                q
+            } else {
+                *p
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -251,6 +315,52 @@ mod tests {
             }
         }
         out
+    }
+
+    /// A wall at x = 50 m as 9 beams (−2…+2°) see it at 0.1° azimuth steps (−10…+10°), at `offset_deg` of azimuth.
+    fn wall(offset_deg: f32) -> Vec<[f32; 3]> {
+        let mut out = Vec::new();
+        for beam in 0..9 {
+            let el = (-2.0 + beam as f32 * 0.5).to_radians();
+            for k in 0..=200 {
+                let az = (-10.0 + k as f32 * 0.1 + offset_deg).to_radians();
+                let d = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()];
+                let r = 50.0 / d[0];
+                out.push([d[0] * r, d[1] * r, d[2] * r]);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_far_field_is_rendered_along_its_rays_and_the_rest_kept() {
+        // The moved sweep's far points sit between the rays (half a step of azimuth off): each far one is
+        // replaced by where its ray meets the wall; a near point and a ray shifted too far keep the moved point.
+        let mut moved = wall(0.0);
+        let mut rays = wall(0.05);
+        moved.push([5.0, 0.0, -1.0]);
+        rays.push([5.0, 0.3, -1.0]);
+        let config = RenderConfig { enabled: true, min_range: 40.0, max_shift: 0.3, ..Default::default() };
+        let out = render_far(&rays, &moved, &config);
+        assert_eq!(out.len(), moved.len());
+        assert_eq!(*out.last().unwrap(), [5.0, 0.0, -1.0]);
+        let mut replaced = 0;
+        for ((p, q), ray) in moved.iter().zip(&out).zip(&rays).take(moved.len() - 1) {
+            if q == p {
+                continue;
+            }
+            replaced += 1;
+            // On its ray, and on the wall.
+            let (rn, qn) = (ray.iter().map(|v| v * v).sum::<f32>().sqrt(), q.iter().map(|v| v * v).sum::<f32>().sqrt());
+            let cos = (ray[0] * q[0] + ray[1] * q[1] + ray[2] * q[2]) / (rn * qn);
+            assert!(cos > 1.0 - 1e-9, "{q:?} off its ray {ray:?}");
+            assert!((q[0] - 50.0).abs() < 0.01, "{q:?} off the wall");
+        }
+        // The last column's rays lie beyond the wall's edge: they meet nothing there or keep their point.
+        assert!(replaced >= 9 * 195, "{replaced} of {} far rays rendered", 9 * 201);
+        // A shift limit under the rays' 4 cm offset keeps every moved point.
+        let tight = RenderConfig { max_shift: 0.01, ..config };
+        assert_eq!(render_far(&rays, &moved, &tight), moved);
     }
 
     #[test]
@@ -271,9 +381,10 @@ mod tests {
         // ground (z = −1.8), on its own ray.
         let scene = ground_rings(0.7);
         let rays = ground_rings(0.0);
-        // Measured: 98.2 % (the rest pair points of two different azimuth columns). Adjacent ground rings far out differ in range by metres: with the default occlusion step they count as
-        // two surfaces and are not interpolated (the renderer's weakness on grazing ground, and one reason it is
-        // off by default). Here the step is opened so that the crossing itself is what is tested.
+        // Measured: 98.2 % (the rest pair points of two different azimuth columns). Adjacent ground rings far
+        // out differ in range by metres: with the default occlusion step they count as two surfaces and are not
+        // interpolated (the renderer's weakness on grazing ground, and one reason the engine renders only the far
+        // field). Here the step is opened so that the crossing itself is what is tested.
         let config = RenderConfig { edge_ratio: 10.0, ..Default::default() };
         let (kept, xyz) = render(&rays, &scene, &config);
         assert!(kept.len() > rays.len() * 99 / 100, "{} of {} rays kept", kept.len(), rays.len());

@@ -88,7 +88,17 @@ fn ego_motion(prefix: &str, c: &EgoMotionConfig) -> Checked {
     let ground = format!("{prefix}.ground_rays");
     named(&ground, c.ground_rays.validate(&ground))?;
     let objects = format!("{prefix}.objects");
-    named(&objects, c.objects.validate(&objects))
+    named(&objects, c.objects.validate(&objects))?;
+    let render = format!("{prefix}.render");
+    named(&render, c.render.validate(&render))?;
+    if c.render.enabled && c.render.min_range <= 0.0 {
+        let message = format!(
+            "{render}.min_range = {} must be above 0: a learned sweep renders only its far field",
+            c.render.min_range
+        );
+        named(&render, Err(message))?;
+    }
+    Ok(())
 }
 
 fn fit(prefix: &str, c: &FitConfig) -> Checked {
@@ -174,5 +184,12 @@ mod tests {
         let mut s = ModelSettings::default();
         s.rigid.render.column_deg = -1.0;
         assert_eq!(s.validate().unwrap_err().name, "model_settings.rigid.render.column_deg");
+        // A learned sweep keeps its points: it renders only its far field.
+        let mut s = ModelSettings::default();
+        s.neurogauss.fit.ego_motion.render.enabled = true;
+        let e = s.validate().unwrap_err();
+        assert_eq!(e.name, "model_settings.neurogauss.fit.ego_motion.render.min_range");
+        s.neurogauss.fit.ego_motion.render.min_range = 40.0;
+        s.validate().unwrap();
     }
 }

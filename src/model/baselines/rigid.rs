@@ -19,7 +19,7 @@ use crate::cloud::{Cloud, Time};
 use crate::model::blend::{blend_towards_registered, BlendConfig};
 use crate::model::ground_rays::{recast_ground, GroundRaysConfig};
 use crate::model::output::{moved_subset, moved_sweep};
-use crate::model::render::{render, RenderConfig};
+use crate::model::render::{render, render_far, RenderConfig};
 use crate::model::{check_window, FitReport, ModelError, SceneModel, WindowTimes, WINDOW_LEN};
 
 /// Settings of the rigid baseline.
@@ -85,7 +85,9 @@ impl SceneModel for RigidEgoMotion {
         let moved: Vec<[f32; 3]> = fitted.sweeps[k].xyz.iter().map(|p| transform_point(&motion, p)).collect();
         // Rendering first: the sensor's own rays (the nearer sweep's directions in its frame) from the pose at
         // t, each given the range where it meets the moved sweep; then the blend, on the rendered points.
-        let (kept, moved) = if self.config.render.enabled {
+        let (kept, moved) = if self.config.render.enabled && self.config.render.min_range > 0.0 {
+            (None, render_far(&fitted.sweeps[k].xyz, &moved, &self.config.render))
+        } else if self.config.render.enabled {
             let (kept, xyz) = render(&fitted.sweeps[k].xyz, &moved, &self.config.render);
             (Some(kept), xyz)
         } else {
