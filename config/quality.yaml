@@ -97,10 +97,10 @@
               # meets the far field of the moved sweep at t, unless that lies more than max_shift (m) from it. Far out
               # a moved sweep's samples sit between the rays the sensor fires at t; rendered, they lie on them. Replay
               # ×2, F@0.1 m: PandaSet rigid 0.902 → 0.907, real-time NeuroGauss 0.914 → 0.918 (CD unchanged);
-              # KITTI-360 and Ouster unchanged. Rendering every ray (min_range 0, rigid only: rays that meet
-              # nothing are dropped) loses on PandaSet (×2 CD 0.0836 / F 0.895 against 0.0763 / 0.902).
+              # KITTI-360 and Ouster unchanged. Only in the blended assembly with ego-motion (the rigid model
+              # has its own: model_settings.rigid.render).
               enabled: true
-              # Horizontal range (m) from which the rays are rendered (0: every ray, rigid only).
+              # Horizontal range (m) from which the rays are rendered (above 0 here: the sweep keeps every point).
               min_range: 40.0
               # Farthest (m) a rendered point may lie from the moved point (farther: another surface, kept as moved).
               max_shift: 0.3

@@ -130,20 +130,35 @@ fn replay(
     serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap()
 }
 
+/// The replay reports of `config` as it is and with its section `marker` switched off ([`disabled`]), over the
+/// first `intervals` withheld sweeps of the shared bag `bag`'s `topic`.
+fn with_and_without(
+    bag: &str,
+    topic: &str,
+    config: &str,
+    marker: &str,
+    intervals: usize,
+) -> (serde_json::Value, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::data(bag);
+    let off = dir.path().join("off.yaml");
+    std::fs::write(&off, disabled(config, marker)).unwrap();
+    let run = |config: &str, name: &str| replay(&bag, topic, config, intervals, &dir.path().join(name));
+    let reports = (run(config, "on.json"), run(off.to_str().unwrap(), "off.json"));
+    assert_eq!(reports.0["per_interval"].as_array().unwrap().len(), intervals);
+    assert_eq!(reports.1["per_interval"].as_array().unwrap().len(), intervals);
+    reports
+}
+
 /// The ground re-cast (`src/model/ground_rays.rs`) on a raw scan: KITTI-360's Velodyne sweeps, every other one
 /// withheld, rigid ego-motion from registration. Putting the ground points back on the rings the sensor draws at
 /// t must raise the F-score in every interval and clearly on average, and lower the mean Chamfer distance (first
 /// 12 intervals: F 0.803 → 0.842, CD 0.0721 → 0.0678; all 24: F 0.814 → 0.852, CD 0.0597 → 0.0556, README).
 #[test]
 fn ground_rays_put_kitti_ground_rings_where_the_sensor_draws_them() {
-    let dir = tempfile::tempdir().unwrap();
-    let bag = common::data("kitti360-3000");
-    let off = dir.path().join("off.yaml");
-    std::fs::write(&off, disabled("config/default.yaml", "        ground_rays:\n")).unwrap();
-    let run = |config: &str, name: &str| replay(&bag, "/velodyne_points", config, 12, &dir.path().join(name));
-    let (with, without) = (run("config/default.yaml", "on.json"), run(off.to_str().unwrap(), "off.json"));
+    let (with, without) =
+        with_and_without("kitti360-3000", "/velodyne_points", "config/default.yaml", "        ground_rays:\n", 12);
     let (on, off) = (with["per_interval"].as_array().unwrap(), without["per_interval"].as_array().unwrap());
-    assert_eq!(on.len(), 12);
     for (a, b) in on.iter().zip(off) {
         let (f_on, f_off) = (a["f10"].as_f64().unwrap(), b["f10"].as_f64().unwrap());
         eprintln!("interval {}: F {f_off:.3} → {f_on:.3}, CD {} → {}", a["truth_index"], b["cd"], a["cd"]);
@@ -161,18 +176,13 @@ fn ground_rays_put_kitti_ground_rings_where_the_sensor_draws_them() {
 
 /// Moving objects as wholes (`src/model/object_motion.rs`) in the real-time NeuroGauss, on PandaSet at 5 Hz (all
 /// 19 withheld sweeps; ego-motion from the bag's `/tf`). With it the above-ground Chamfer distance falls in at
-/// least 17 intervals (all 19 when measured), the mean by a tenth, and the all-point CD and F-score follow (README: CD 0.0745 → 0.0699, F 0.902 →
-/// 0.914, above ground 0.0758 → 0.0675).
+/// least 17 intervals (all 19 when measured), the mean by a tenth, and the all-point CD and F-score follow (README,
+/// measured before the far field was rendered: CD 0.0745 → 0.0699, F 0.902 → 0.914, above ground 0.0758 → 0.0675).
 #[test]
 fn objects_that_moved_move_as_wholes_on_pandaset() {
-    let dir = tempfile::tempdir().unwrap();
-    let bag = common::data("pandaset-002");
-    let off = dir.path().join("off.yaml");
-    std::fs::write(&off, disabled("config/realtime.yaml", "            objects:\n")).unwrap();
-    let run = |config: &str, name: &str| replay(&bag, "/pandar64/points", config, 19, &dir.path().join(name));
-    let (with, without) = (run("config/realtime.yaml", "on.json"), run(off.to_str().unwrap(), "off.json"));
+    let (with, without) =
+        with_and_without("pandaset-002", "/pandar64/points", "config/realtime.yaml", "            objects:\n", 19);
     let (on, off) = (with["per_interval"].as_array().unwrap(), without["per_interval"].as_array().unwrap());
-    assert_eq!(on.len(), 19);
     let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
     let better = on.iter().zip(off).filter(|(a, b)| value(a, "cd_obj") < value(b, "cd_obj")).count();
     for (a, b) in on.iter().zip(off) {
@@ -196,25 +206,18 @@ fn objects_that_moved_move_as_wholes_on_pandaset() {
 /// F-score in each of those six intervals (measured +0.006…+0.023; README: mean 0.902 → 0.907), the CD no worse.
 #[test]
 fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
-    let dir = tempfile::tempdir().unwrap();
-    let bag = common::data("pandaset-002");
-    let off = dir.path().join("off.yaml");
-    std::fs::write(&off, disabled("config/default.yaml", "        render:\n")).unwrap();
-    let run = |config: &str, name: &str| replay(&bag, "/pandar64/points", config, 19, &dir.path().join(name));
-    let (with, without) = (run("config/default.yaml", "on.json"), run(off.to_str().unwrap(), "off.json"));
+    let (with, without) =
+        with_and_without("pandaset-002", "/pandar64/points", "config/default.yaml", "        render:\n", 19);
     let (on, off) = (with["per_interval"].as_array().unwrap(), without["per_interval"].as_array().unwrap());
-    assert_eq!(on.len(), 19);
     let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
     for (a, b) in on.iter().zip(off) {
-        eprintln!("interval {}: F {} → {}", a["truth_index"], b["f10"], a["f10"]);
+        let (f_on, f_off) = (value(a, "f10"), value(b, "f10"));
+        eprintln!("interval {}: F {f_off} → {f_on}", a["truth_index"]);
         if a["truth_index"].as_u64().unwrap() >= 27 {
-            assert!(
-                value(a, "f10") > value(b, "f10") + 0.004,
-                "interval {}: F {} → {}",
-                a["truth_index"],
-                b["f10"],
-                a["f10"]
-            );
+            assert!(f_on > f_off + 0.004, "interval {}: F {f_off} → {f_on}", a["truth_index"]);
+        } else {
+            // Standing: the moved far samples already lie on the rays (measured: under 0.0005 either way).
+            assert!((f_on - f_off).abs() < 0.002, "interval {}: F {f_off} → {f_on}", a["truth_index"]);
         }
     }
     let (f_on, f_off) = (value(&with, "f10_mean"), value(&without, "f10_mean"));

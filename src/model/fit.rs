@@ -36,8 +36,8 @@
 //! Moving objects (`ego_motion.objects`, the last step of an ego-motion `blended` sweep): the nearer sweep's
 //! objects that moved are registered onto the other sweep as wholes, one horizontal shift each, and moved by the
 //! other sweep's time share of it ([`crate::model::object_motion`]; found once per sweep pair and window).
-//! Replay ×2, `config/realtime.yaml`: PandaSet CD 0.0745 → 0.0699, F 0.902 → 0.914, above the ground 0.0758 →
-//! 0.0675; KITTI-360 unchanged (0.0557 → 0.0558).
+//! Replay ×2, `config/realtime.yaml` (before the far field was rendered): PandaSet CD 0.0745 → 0.0699, F 0.902 →
+//! 0.914, above the ground 0.0758 → 0.0675; KITTI-360 unchanged (0.0557 → 0.0558).
 //!
 //! The real-time config uses `blended` with ego-motion first, which needs no second prediction (the other sweep is
 //! blended towards as registered, through its own k-d tree); without ego-motion blending costs a second
