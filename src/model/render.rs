@@ -237,6 +237,12 @@ fn crossing(u: &Seen, a: &Seen, b: &Seen) -> Option<f32> {
     r.is_finite().then_some(r)
 }
 
+/// The point at `range` along the direction of `ray`.
+fn on_ray(ray: &[f32; 3], range: f32) -> [f32; 3] {
+    let s = range / (ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2]).sqrt();
+    ray.map(|v| v * s)
+}
+
 /// Renders the rays `rays` (directions in the sensor frame; a real sweep's own points will do) into the scene
 /// `scene` (points in the same sensor frame): for each ray that meets the scene, its index and the point where it
 /// does.
@@ -247,10 +253,8 @@ pub fn render(rays: &[[f32; 3]], scene: &[[f32; 3]], config: &RenderConfig) -> (
     let mut xyz = Vec::with_capacity(rays.len());
     for (i, (ray, range)) in rays.iter().zip(ranges).enumerate() {
         let Some(range) = range else { continue };
-        let norm = (ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2]).sqrt();
-        let s = range / norm;
         kept.push(i);
-        xyz.push([ray[0] * s, ray[1] * s, ray[2] * s]);
+        xyz.push(on_ray(ray, range));
     }
     (kept, xyz)
 }
@@ -287,9 +291,7 @@ pub fn render_far(rays: &[[f32; 3]], moved: &[[f32; 3]], config: &RenderConfig) 
                 return *p;
             }
             let Some(range) = view.range_along(ray, config) else { return *p };
-            let norm = (ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2]).sqrt();
-            let s = range / norm;
-            let q = [ray[0] * s, ray[1] * s, ray[2] * s];
+            let q = on_ray(ray, range);
             let d2 = (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2);
             if d2 <= max2 {
                 q
