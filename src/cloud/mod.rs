@@ -7,6 +7,7 @@
 //! encoded back with exactly the sensor's fields, offsets, datatypes and endianness.
 
 pub mod codec;
+pub mod kd_tree;
 pub mod message;
 pub mod neighbors;
 pub mod sampling;

@@ -1,18 +1,15 @@
-//! Nearest neighbours in a fixed point set: a k-d tree built once from `&[[f32; 3]]` that answers batches of queries
-//! in parallel (Chamfer distance, and the models' losses and their gradients, which need the matched indices).
+//! Nearest neighbours in a fixed point set: a k-d tree ([`super::kd_tree`]) built once from `&[[f32; 3]]` that
+//! answers batches of queries in parallel (Chamfer distance, and the models' losses and their gradients, which
+//! need the matched indices).
 
-use std::num::NonZero;
-
-use kiddo::immutable::float::kdtree::ImmutableKdTree;
-use kiddo::SquaredEuclidean;
 use rayon::prelude::*;
 
-/// Points per k-d tree leaf.
-const BUCKET: usize = 32;
+use super::kd_tree::KdTree;
+
 /// Queries per rayon task: a query costs well under a microsecond, so finer splitting only adds overhead.
 const QUERIES_PER_TASK: usize = 256;
 
-type Tree = ImmutableKdTree<f32, u32, 3, BUCKET>;
+type Tree = KdTree;
 
 /// For each query, the index of its nearest point and the squared distance to it.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -63,7 +60,7 @@ pub struct NearestNeighbors {
 impl NearestNeighbors {
     pub fn new(points: &[[f32; 3]]) -> Self {
         assert!(points.len() <= u32::MAX as usize, "point indices must fit in u32");
-        let tree = (!points.is_empty()).then(|| Tree::new_from_slice(points));
+        let tree = (!points.is_empty()).then(|| Tree::new(points));
         Self { tree, len: points.len() }
     }
 
@@ -81,21 +78,13 @@ impl NearestNeighbors {
 
     /// The nearest point to `query`: its index and squared distance.
     pub fn nearest_one(&self, query: &[f32; 3]) -> (u32, f32) {
-        let found = self.tree().nearest_one::<SquaredEuclidean>(query);
-        (found.item, found.distance)
+        self.tree().nearest(query)
     }
 
     /// The nearest point to every query, in parallel.
     pub fn nearest(&self, queries: &[[f32; 3]]) -> Nearest {
         let tree = self.tree();
-        let (index, sq_dist) = queries
-            .par_iter()
-            .with_min_len(QUERIES_PER_TASK)
-            .map(|q| {
-                let found = tree.nearest_one::<SquaredEuclidean>(q);
-                (found.item, found.distance)
-            })
-            .unzip();
+        let (index, sq_dist) = queries.par_iter().with_min_len(QUERIES_PER_TASK).map(|q| tree.nearest(q)).unzip();
         Nearest { index, sq_dist }
     }
 
@@ -103,24 +92,17 @@ impl NearestNeighbors {
     pub fn k_nearest(&self, queries: &[[f32; 3]], k: usize) -> KNearest {
         assert!(k >= 1 && k <= self.len, "k = {k} must lie in 1..={}", self.len);
         let tree = self.tree();
-        let qty = NonZero::new(k).expect("k ≥ 1");
-        let rows: Vec<_> = queries
-            .par_iter()
-            .with_min_len((QUERIES_PER_TASK / k).max(1))
-            .map(|q| {
-                // kiddo's sorted `nearest_n` keeps its candidates in a sorted vector, a quarter slower than its
-                // heap and one sort of the k found.
-                let mut found = tree.nearest_n_within::<SquaredEuclidean>(q, f32::INFINITY, qty, false);
-                found.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance).then(a.item.cmp(&b.item)));
+        let rows: Vec<Vec<(u32, f32)>> = queries
+            .par_chunks(QUERIES_PER_TASK.div_ceil(k).max(1))
+            .map(|chunk| {
+                let mut found = Vec::with_capacity(chunk.len() * k);
+                for q in chunk {
+                    tree.k_nearest_into(q, k, &mut found);
+                }
                 found
             })
             .collect();
-        let mut index = Vec::with_capacity(queries.len() * k);
-        let mut sq_dist = Vec::with_capacity(queries.len() * k);
-        for found in rows.iter().flatten() {
-            index.push(found.item);
-            sq_dist.push(found.distance);
-        }
+        let (index, sq_dist) = rows.into_iter().flatten().unzip();
         KNearest { k, index, sq_dist }
     }
 }
