@@ -55,8 +55,9 @@ pub fn voxel_key(p: &[f32; 3], inverse_edge: f32) -> [i32; 3] {
     p.map(|v| floor_to_i32(v * inverse_edge))
 }
 
-/// `v.floor() as i32` (saturating, NaN to 0) without the call: truncate, then step down where that rounded up.
-fn floor_to_i32(v: f32) -> i32 {
+/// `v.floor() as i32` (saturating, NaN to 0) without the call (baseline x86-64 has no rounding instruction, and
+/// `floor` is a libm call there): truncate, then step down where that rounded up.
+pub fn floor_to_i32(v: f32) -> i32 {
     let truncated = v as i32;
     truncated.saturating_sub(i32::from(truncated as f32 > v))
 }

@@ -30,6 +30,8 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::cloud::voxel_key::floor_to_i32;
+
 /// Points within this height (m) above their cell's lowest point are ground candidates.
 pub const LOW_BAND: f64 = 0.25;
 /// Ridge weight (m²) pulling a cell's slope towards the sweep's ground slope.
@@ -195,14 +197,15 @@ impl GroundPlanes {
 
     /// The grid cell holding (x, y), if the grid covers it.
     fn cell(&self, x: f32, y: f32) -> Option<usize> {
-        let row = (x * self.inverse).floor();
-        let column = (y * self.inverse).floor();
+        let (row, column) = (x * self.inverse, y * self.inverse);
         let half = self.half as f32;
+        // The bounds before any integer conversion (the half-width is whole, so they hold for the floor too);
         // NaN fails both comparisons.
         if !(row >= -half && row < half && column >= -half && column < half) {
             return None;
         }
-        Some((row + half) as usize * self.side() + (column + half) as usize)
+        let (row, column) = (floor_to_i32(row) + self.half, floor_to_i32(column) + self.half);
+        Some(row as usize * self.side() + column as usize)
     }
 
     /// The plane of the cell that holds (x, y).

@@ -31,7 +31,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::cloud::voxel_key::{voxel_key, voxel_map, VoxelMap};
+use crate::cloud::voxel_key::{floor_to_i32, voxel_key, voxel_map, VoxelMap};
 use crate::cloud::NearestNeighbors;
 use crate::model::baselines::normal_of;
 
@@ -215,10 +215,13 @@ impl GroundGrid {
 
 /// The grid cell holding `p`, if the grid covers it (the bounds checked before any integer conversion).
 fn cell(p: &[f32; 3]) -> Option<usize> {
-    let (col, row) = ((p[0] / GROUND_CELL).floor() + GRID_HALF as f32, (p[1] / GROUND_CELL).floor() + GRID_HALF as f32);
-    let side = (2 * GRID_HALF) as f32;
-    ((0.0..side).contains(&col) && (0.0..side).contains(&row))
-        .then(|| row as usize * (2 * GRID_HALF) as usize + col as usize)
+    let (x, y) = (p[0] / GROUND_CELL, p[1] / GROUND_CELL);
+    let half = GRID_HALF as f32;
+    // Whole cells: the floor lies inside exactly when the value does.
+    ((-half..half).contains(&x) && (-half..half).contains(&y)).then(|| {
+        let (col, row) = (floor_to_i32(x) + GRID_HALF, floor_to_i32(y) + GRID_HALF);
+        row as usize * (2 * GRID_HALF) as usize + col as usize
+    })
 }
 
 fn norm(p: &[f32; 3]) -> f32 {
@@ -256,16 +259,29 @@ fn group(xyz: &[[f32; 3]], indices: &[u32], config: &ObjectMotionConfig) -> Vec<
         }
         v
     }
+    // Each touching pair once: from every voxel to the 13 of its 26 neighbours that come after it in (x, y, z)
+    // order; the other 13 reach it from their side.
+    const FORWARD: [[i32; 3]; 13] = [
+        [1, -1, -1],
+        [1, -1, 0],
+        [1, -1, 1],
+        [1, 0, -1],
+        [1, 0, 0],
+        [1, 0, 1],
+        [1, 1, -1],
+        [1, 1, 0],
+        [1, 1, 1],
+        [0, 1, -1],
+        [0, 1, 0],
+        [0, 1, 1],
+        [0, 0, 1],
+    ];
     for (v, key) in keys.iter().enumerate() {
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    if let Some(&u) = voxels.get(&[key[0] + dx, key[1] + dy, key[2] + dz]) {
-                        let (a, b) = (root(&mut parent, v), root(&mut parent, u));
-                        if a != b {
-                            parent[a.max(b)] = a.min(b);
-                        }
-                    }
+        for d in FORWARD {
+            if let Some(&u) = voxels.get(&[key[0] + d[0], key[1] + d[1], key[2] + d[2]]) {
+                let (a, b) = (root(&mut parent, v), root(&mut parent, u));
+                if a != b {
+                    parent[a.max(b)] = a.min(b);
                 }
             }
         }
