@@ -135,8 +135,11 @@
             moving_points:
               # Fit the residual on the moving points only.
               enabled: true
-              # Voxel (m) the sweeps are compared in.
-              voxel: 0.3
+              # Voxel (m) the sweeps are compared in. 0.6 (not 0.3): a static surface's representatives stay within
+              # √3 × 0.6 ≈ 1 m of the neighbour's, half the threshold, and the test is a quarter of the work.
+              # Replay (CD, realtime): PandaSet ×2 0.0698 → 0.0696, ×3 0.0906 → 0.0899, KITTI-360 ×2 0.0558 and
+              # Ouster ×3 0.7603 → 0.7601 (0.9 m: Ouster above ground 0.503 → 0.577).
+              voxel: 0.6
               # Distance (m) to the neighbouring sweeps beyond which a voxel moved.
               threshold: 2.0
               # ... or this share of its range, whichever is larger (the sparse far field).

@@ -154,9 +154,11 @@ impl PointToPlaneIcp {
         if self.points.len() < 6 || source.len() < 6 {
             return Registration { pose, inlier_fraction: 0.0, rmse: f64::INFINITY, iterations };
         }
+        let mut coarse_left = self.config.coarse_iterations;
         for iteration in 0..self.config.max_iterations {
             iterations = iteration + 1;
-            let coarse = iteration < self.config.coarse_iterations;
+            let coarse = coarse_left > 0;
+            coarse_left = coarse_left.saturating_sub(1);
             let max_d = self.config.max_correspondence as f64 * if coarse { 3.0 } else { 1.0 };
             let moved: Vec<[f32; 3]> = source
                 .iter()
@@ -197,7 +199,10 @@ impl PointToPlaneIcp {
             pose = se3_exp(&step) * pose;
             let small = step.fixed_rows::<3>(0).norm() < self.config.tolerance
                 && step.fixed_rows::<3>(3).norm() < self.config.tolerance;
-            if small && !coarse {
+            // Settled at the wide distance: on to the tight one at once; settled there: done.
+            if small && coarse {
+                coarse_left = 0;
+            } else if small {
                 break;
             }
         }
