@@ -410,7 +410,17 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         let times = WindowTimes::of(window);
         let tau = times.frame_times().map(|t| t as f32);
         let (poses, common) = if self.config.ego_motion.enabled {
-            let poses = self.ego.window_poses(window);
+            // The newest sweep's voxels for the moving-point test need no poses: grouped while it is registered.
+            let (ego, moving) = (&mut self.ego, &mut self.moving);
+            let prepare = self.config.ego_motion.moving_points.enabled;
+            let (poses, ()) = rayon::join(
+                || ego.window_poses(window),
+                || {
+                    if prepare {
+                        moving.prepare(window)
+                    }
+                },
+            );
             let common =
                 window.iter().zip(&poses).map(|(c, pose)| c.xyz.iter().map(|p| transform_point(pose, p)).collect());
             (poses, common.collect())

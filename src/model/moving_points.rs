@@ -117,9 +117,16 @@ impl MovingPointsTest {
         self.pairs.clear();
     }
 
+    /// Groups the sweeps of `window` not kept yet into voxels (the part of [`MovingPointsTest::window`] that needs
+    /// no poses: it can run while the window is registered).
+    pub fn prepare(&mut self, window: &[Cloud]) {
+        let keys: Vec<SweepKey> = window.par_iter().map(SweepKey::of).collect();
+        self.voxels(window, &keys);
+    }
+
     /// The moving points of `window`, whose sweep `k` has its sensor pose `poses[k]` in the common frame.
     pub fn window(&mut self, window: &[Cloud], poses: &[Isometry3<f64>]) -> MovingPoints {
-        let keys: Vec<SweepKey> = window.iter().map(SweepKey::of).collect();
+        let keys: Vec<SweepKey> = window.par_iter().map(SweepKey::of).collect();
         let voxels = self.voxels(window, &keys);
         let mut masks = Vec::with_capacity(window.len());
         let mut samples = Vec::with_capacity(window.len());
