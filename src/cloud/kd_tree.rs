@@ -68,6 +68,10 @@ impl KdTree {
     /// The nearest point to `query`: its index in the built slice and its squared distance (of equally near
     /// points, the first the search meets). A query that is not finite gets index 0 at distance +∞.
     pub fn nearest(&self, query: &[f32; 3]) -> (u32, f32) {
+        if !finite(query) {
+            // No split orders it: without this, an infinite coordinate would visit every leaf.
+            return (0, f32::INFINITY);
+        }
         let (mut best, mut best_at) = (f32::INFINITY, 0usize);
         self.search(query, |a, b| {
             for (j, p) in (a..b).zip(&self.points[a..b]) {
@@ -83,9 +87,14 @@ impl KdTree {
     }
 
     /// The `k` nearest points to `query` (`1 ≤ k ≤ len`), nearest first; equally near ones by index. Appended to
-    /// `out` as (index, squared distance).
+    /// `out` as (index, squared distance); a query that is not finite gets points 0..k at +∞.
     pub fn k_nearest_into(&self, query: &[f32; 3], k: usize, out: &mut Vec<(u32, f32)>) {
         assert!(k >= 1 && k <= self.len(), "k = {k} must lie in 1..={}", self.len());
+        if !finite(query) {
+            // A full row all the same (callers index rows by k): the first k points, at +∞.
+            out.extend((0..k as u32).map(|i| (i, f32::INFINITY)));
+            return;
+        }
         let start = out.len();
         let mut worst = f32::INFINITY;
         self.search(query, |a, b| {
@@ -138,6 +147,10 @@ impl KdTree {
             (node, gap) = stack[depth];
         }
     }
+}
+
+fn finite(p: &[f32; 3]) -> bool {
+    p.iter().all(|v| v.is_finite())
 }
 
 /// `a` before `b`: nearer, or as near with the smaller index.
@@ -263,8 +276,13 @@ mod tests {
         let tree = KdTree::new(&points);
         assert_eq!(tree.nearest(&[5.0, 5.0, 4.0]), (5000, 1.0));
         assert_eq!(tree.nearest(&[1.0, 2.0, 3.5]).1, 0.25);
-        let (i, d) = tree.nearest(&[f32::NAN, 0.0, 0.0]);
-        assert!(i <= 5000 && d == f32::INFINITY, "a query that is not finite: ({i}, {d})");
+        for odd in [[f32::NAN, 0.0, 0.0], [f32::INFINITY, 1.0, 2.0], [f32::NAN; 3]] {
+            assert_eq!(tree.nearest(&odd), (0, f32::INFINITY), "a query that is not finite: {odd:?}");
+            let mut row = Vec::new();
+            tree.k_nearest_into(&odd, 17, &mut row);
+            assert_eq!(row.len(), 17, "a full row, whatever the query");
+            assert!(row.iter().all(|&(i, d)| (i as usize) < points.len() && d == f32::INFINITY));
+        }
         let mut out = Vec::new();
         tree.k_nearest_into(&[1.0, 2.0, 3.0], 3, &mut out);
         assert_eq!(out, vec![(0, 0.0), (1, 0.0), (2, 0.0)], "equally near: by index");

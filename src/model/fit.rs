@@ -410,7 +410,8 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         let times = WindowTimes::of(window);
         let tau = times.frame_times().map(|t| t as f32);
         let (poses, common) = if self.config.ego_motion.enabled {
-            // The newest sweep's voxels for the moving-point test need no poses: grouped while it is registered.
+            // The moving-point test's voxels of the sweeps not grouped yet (after the first window, the newest) need
+            // no poses: grouped while the window is registered.
             let (ego, moving) = (&mut self.ego, &mut self.moving);
             let prepare = self.config.ego_motion.moving_points.enabled;
             let (poses, ()) = rayon::join(

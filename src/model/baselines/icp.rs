@@ -20,7 +20,8 @@ pub struct IcpConfig {
     pub voxel: f32,
     /// Neighbours used for a target normal.
     pub normal_neighbors: usize,
-    /// Final correspondence distance (m); the first `coarse_iterations` use three times this.
+    /// Final correspondence distance (m); at most the first `coarse_iterations` use three times this (a step
+    /// under `tolerance` there moves on to this distance at once).
     pub max_correspondence: f32,
     pub coarse_iterations: usize,
     pub max_iterations: usize,
