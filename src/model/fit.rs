@@ -409,28 +409,21 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         let start = Instant::now();
         let times = WindowTimes::of(window);
         let tau = times.frame_times().map(|t| t as f32);
-        let (poses, common) = if self.config.ego_motion.enabled {
+        let (poses, common, prepared) = if self.config.ego_motion.enabled {
             // The moving-point test's voxels of the sweeps not grouped yet (after the first window, the newest) need
             // no poses: grouped while the window is registered.
             let (ego, moving) = (&mut self.ego, &mut self.moving);
             let prepare = self.config.ego_motion.moving_points.enabled;
-            let (poses, ()) = rayon::join(
-                || ego.window_poses(window),
-                || {
-                    if prepare {
-                        moving.prepare(window)
-                    }
-                },
-            );
+            let (poses, prepared) =
+                rayon::join(|| ego.window_poses(window), || prepare.then(|| moving.prepare(window)));
             let common =
                 window.iter().zip(&poses).map(|(c, pose)| c.xyz.iter().map(|p| transform_point(pose, p)).collect());
-            (poses, common.collect())
+            (poses, common.collect(), prepared)
         } else {
-            ([Isometry3::identity(); 4], window.iter().map(|c| c.xyz.clone()).collect::<Vec<_>>())
+            ([Isometry3::identity(); 4], window.iter().map(|c| c.xyz.clone()).collect::<Vec<_>>(), None)
         };
-        let moving_config = self.config.ego_motion.moving_points;
-        let moving =
-            (self.config.ego_motion.enabled && moving_config.enabled).then(|| self.moving.window(window, &poses));
+        // The moving-point test runs with ego-motion only: prepared above exactly then.
+        let moving = prepared.map(|prepared| self.moving.prepared_window(window, &poses, prepared));
         // With the moving-point test the network sees only what moved; a window where something moved in too
         // few places has nothing to fit, and no residual is applied.
         let sources: &Vec<Vec<[f32; 3]>> = moving.as_ref().map_or(&common, |m| &m.samples);

@@ -96,6 +96,12 @@ struct PairTest {
     far: Vec<bool>,
 }
 
+/// A window's sweeps as [`MovingPointsTest::prepare`] found them: their identities and voxels.
+pub struct PreparedWindow {
+    keys: Vec<SweepKey>,
+    voxels: Vec<Arc<SweepVoxels>>,
+}
+
 /// The moving-point test of a sliding window. Each sweep is grouped into voxels once, in its own frame, and each
 /// directed pair of neighbouring sweeps is tested once: a window shares three sweeps and four of its six pairs
 /// with the one before, so only the newest sweep and its two pairs are new work. Bounded: [`KEPT_SWEEPS`]
@@ -117,17 +123,28 @@ impl MovingPointsTest {
         self.pairs.clear();
     }
 
-    /// Groups the sweeps of `window` not kept yet into voxels (the part of [`MovingPointsTest::window`] that needs
-    /// no poses: it can run while the window is registered).
-    pub fn prepare(&mut self, window: &[Cloud]) {
+    /// The part of [`MovingPointsTest::window`] that needs no poses (it can run while the window is registered):
+    /// the sweeps' identities, and their voxels, those not kept yet grouped now.
+    pub fn prepare(&mut self, window: &[Cloud]) -> PreparedWindow {
         let keys: Vec<SweepKey> = window.par_iter().map(SweepKey::of).collect();
-        self.voxels(window, &keys);
+        let voxels = self.voxels(window, &keys);
+        PreparedWindow { keys, voxels }
     }
 
     /// The moving points of `window`, whose sweep `k` has its sensor pose `poses[k]` in the common frame.
     pub fn window(&mut self, window: &[Cloud], poses: &[Isometry3<f64>]) -> MovingPoints {
-        let keys: Vec<SweepKey> = window.par_iter().map(SweepKey::of).collect();
-        let voxels = self.voxels(window, &keys);
+        let prepared = self.prepare(window);
+        self.prepared_window(window, poses, prepared)
+    }
+
+    /// [`MovingPointsTest::window`] for a window already [prepared](MovingPointsTest::prepare).
+    pub fn prepared_window(
+        &mut self,
+        window: &[Cloud],
+        poses: &[Isometry3<f64>],
+        prepared: PreparedWindow,
+    ) -> MovingPoints {
+        let PreparedWindow { keys, voxels } = prepared;
         let mut masks = Vec::with_capacity(window.len());
         let mut samples = Vec::with_capacity(window.len());
         for k in 0..window.len() {
