@@ -64,6 +64,10 @@
           enabled: true
           # Largest distance (m) to the other sweep's point that is still the same surface.
           radius: 2.0
+          # Move towards the inverse-square-weighted mean of this many nearest points of the other sweep (1..=4):
+          # its surface, not one of its samples. Replay, 1 → 3 (CD / F): PandaSet ×2 0.0762 / 0.907 → 0.0755 /
+          # 0.910, ×3 0.0943 / 0.891 → 0.0939 / 0.893; KITTI-360 ×2 0.0557 / 0.852 → 0.0554 / 0.855.
+          neighbors: 3
         ground_rays:
           # Last, the ground (src/model/ground_rays.rs): each ground point of the synthetic sweep re-cast along
           # its own ray onto the ground the two sweeps of the interval show at t, so the ground rings sit where

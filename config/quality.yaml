@@ -1,11 +1,12 @@
 # lidar_upsampler — best-accuracy parameters (a ROS 2 params file).
 #
-# For offline densification and evaluation, where latency does not matter: NeuroGauss4D-PCI (W = 128) fitted on
-# 8192 points per sweep for 100 iterations, the blended assembly, the papers' middle interval, every interval
-# filled. 23–52 s per window on 2 cores. On the PandaSet dev bag (README, "Accuracy") it scores CD 0.5133 m² /
-# EMD 99.23 against copy-nearest's 0.5286 / 99.48 and rigid's 0.5153 / 99.62; `model: rigid` (its finer ICP
-# below) comes within 0.4 % on Chamfer at about 0.1 s per window. `lidar_upsampler bag IN OUT --topic T
-# --config config/quality.yaml` (or the node with --params-file).
+# For offline densification and evaluation, where latency does not matter: NeuroGauss4D-PCI (W = 128), ego-motion
+# first, fitted on 8192 points per sweep for 20 Adam steps per window from the previous window's network, the
+# blended assembly towards 3 neighbours, the papers' middle interval, every interval filled; ~100 ms per window on
+# 2 cores. Replay protocol (README, "Accuracy at full resolution"), PandaSet CD / F: ×2 0.0689 / 0.921, ×3
+# 0.0847 / 0.907, better than realtime.yaml (0.0696 / 0.918, 0.0899 / 0.905) and rigid. On the papers' 8192-point
+# protocol, whose windows do not overlap (so the warm start helps nothing), it scores 0.5347 / EMD 100.21.
+# `lidar_upsampler bag IN OUT --topic T --config config/quality.yaml` (or the node with --params-file).
 /**:
   ros__parameters:
     # ---- engine (src/pipeline/params.rs) -------------------------------------------------------------------
@@ -61,12 +62,20 @@
         # Latent width W of the 4D field and the head (the paper's DHB setting; NeuralPCI used 512).
         width: 128
         fit:
-          # Adam steps per window.
-          iterations: 100
+          # Adam steps per window, from the previous window's network (warm start below). Replay PandaSet CD ×2 / ×3:
+          # 20 warm 0.0689 / 0.0847; 100 cold steps 0.0715 / 0.0819 (behind realtime.yaml at ×2: the longer fit
+          # follows the moving points' noise there); 300 cold 0.0798 / 0.0862; 10 warm 0.0698 / 0.0852; 50 warm
+          # 0.0703 / 0.0855.
+          iterations: 20
+          # Continue from the previous window's network and optimiser state.
+          warm_start: true
           # Adam learning rate.
           lr: 0.001
           # Fitting subsample per sweep.
           fit_points: 8192
+          # The blend moves each point towards the inverse-square-weighted mean of its 3 nearest points of the other
+          # sweep (src/model/blend.rs): PandaSet ×2 F 0.918 → 0.921.
+          blend_neighbors: 3
           # Both middle sweeps warped to t, the nearer blended towards the other (src/model/blend.rs).
           assembly: blended
           # Ego-motion first, the residual fitted on and applied to the moving points only (as realtime.yaml).
@@ -79,6 +88,8 @@
             moving_points:
               # Fit the residual on the moving points only.
               enabled: true
+              # Voxel (m) the sweeps are compared in (as realtime.yaml; 0.3 m: PandaSet ×2 CD 0.0730 → 0.0720 at 0.6).
+              voxel: 0.6
               # Distance (m) to the neighbouring sweeps beyond which a voxel moved.
               threshold: 2.0
             # The ground points of the blended sweep re-cast along their own rays (src/model/ground_rays.rs).

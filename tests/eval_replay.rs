@@ -225,3 +225,46 @@ fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
     let (cd_on, cd_off) = (value(&with, "cd_mean"), value(&without, "cd_mean"));
     assert!(cd_on < cd_off + 0.0002, "CD {cd_off} → {cd_on}");
 }
+
+/// The blend towards the weighted mean of the other sweep's 3 nearest points (`src/model/blend.rs`) in the rigid
+/// default, against its nearest point alone, on PandaSet at 5 Hz (all 19 withheld sweeps). Once the ego car
+/// drives (withheld sweeps 25–37) the two sweeps sample each surface at different spots, and a point moved
+/// towards one sample of the other lands off the surface the sensor sees at t: there the F-score rises in each
+/// interval (measured +0.0045…+0.012), and the CD falls in nearly every interval (18 of 19; mean 0.0762 → 0.0755,
+/// F 0.907 → 0.910, README).
+#[test]
+fn the_blend_moves_towards_the_other_sweeps_surface_not_one_sample_on_pandaset() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::data("pandaset-002");
+    let config = std::fs::read_to_string("config/default.yaml").unwrap();
+    let setting = "          neighbors: 3\n";
+    assert_eq!(config.matches(setting).count(), 1, "default.yaml blends towards 3 neighbours");
+    let one = dir.path().join("one.yaml");
+    std::fs::write(&one, config.replace(setting, "          neighbors: 1\n")).unwrap();
+    let run = |config: &str, name: &str| replay(&bag, "/pandar64/points", config, 19, &dir.path().join(name));
+    let (three, nearest) = (run("config/default.yaml", "three.json"), run(one.to_str().unwrap(), "one.json"));
+    let (a, b) = (three["per_interval"].as_array().unwrap(), nearest["per_interval"].as_array().unwrap());
+    assert_eq!((a.len(), b.len()), (19, 19));
+    let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
+    for (x, y) in a.iter().zip(b) {
+        eprintln!("interval {}: F {} → {}, CD {} → {}", x["truth_index"], y["f10"], x["f10"], y["cd"], x["cd"]);
+        if x["truth_index"].as_u64().unwrap() >= 25 {
+            assert!(
+                value(x, "f10") > value(y, "f10") + 0.003,
+                "interval {}: F {} → {}",
+                x["truth_index"],
+                y["f10"],
+                x["f10"]
+            );
+        }
+    }
+    let lower = a.iter().zip(b).filter(|(x, y)| value(x, "cd") < value(y, "cd")).count();
+    assert!(lower >= 16, "CD lower in {lower} of 19 intervals");
+    assert!(
+        value(&three, "f10_mean") > value(&nearest, "f10_mean") + 0.002,
+        "F {} → {}",
+        nearest["f10_mean"],
+        three["f10_mean"]
+    );
+    assert!(value(&three, "cd_mean") < value(&nearest, "cd_mean"), "CD {} → {}", nearest["cd_mean"], three["cd_mean"]);
+}

@@ -88,6 +88,12 @@ impl NearestNeighbors {
         Nearest { index, sq_dist }
     }
 
+    /// The `K` nearest points to `query` (nearest first, a small `K` fixed at compile time); slots beyond the
+    /// set's size are (0, +∞) ([`KdTree::nearest_few`]).
+    pub fn nearest_few<const K: usize>(&self, query: &[f32; 3]) -> [(u32, f32); K] {
+        self.tree().nearest_few::<K>(query)
+    }
+
     /// The `k` nearest points to every query (nearest first), in parallel. Panics unless `1 ≤ k ≤ len`.
     pub fn k_nearest(&self, queries: &[[f32; 3]], k: usize) -> KNearest {
         assert!(k >= 1 && k <= self.len, "k = {k} must lie in 1..={}", self.len);

@@ -1,11 +1,15 @@
 //! Blending two real sweeps that were moved to the same time into one: every point of the nearer sweep moves
-//! towards its nearest neighbour in the other sweep, by the other sweep's share of the time between them.
+//! towards the other sweep's surface near it, by the other sweep's share of the time between them.
 //!
 //! At the midpoint of a static scene this averages two measurements of the same surface (the sensor's range
 //! noise drops by √2, so the blend is closer to a third sweep than either real one is); on a surface that moved
-//! between the sweeps it is a nearest-neighbour scene flow, interpolated linearly. A neighbour farther than
-//! `radius` is another object (something that appeared or was occluded): such points stay where they are.
-//! The output keeps the nearer sweep's points, order and attributes: a real sensor's scan pattern and count.
+//! between the sweeps it is a nearest-neighbour scene flow, interpolated linearly. Where the point moves to is the
+//! inverse-square-distance mean of its [`BlendConfig::neighbors`] nearest points in the other sweep (weights
+//! 1 / (d² + [`SOFTENING`]²)): one neighbour snaps the point towards a single sample of the other scan pattern,
+//! three interpolate between the samples around it, so the blended point lies on the other sweep's surface
+//! rather than on one of its samples. A point whose nearest neighbour is farther than `radius` faces another
+//! object (something that appeared or was occluded): it stays where it is. The output keeps the nearer sweep's
+//! points, order and attributes: a real sensor's scan pattern and count.
 //!
 //! The radius was measured with `tests/interpolation.rs` (PandaSet at 5 Hz, rigid ego-motion, midpoint sweeps
 //! against the withheld ones, mean Chamfer m² over 19 intervals; previous neighbour 0.0865, next 0.0976):
@@ -13,10 +17,26 @@
 //! 2 m 0.0780 (12), 10 m 0.0780 (12). Sparse far returns have their nearest neighbour a metre or more away on
 //! the same surface, so small radii leave them alone; 2 m is the default, the gain beyond it is nil and
 //! a larger gate would pair distinct objects.
+//!
+//! The neighbours, on the replay protocol (`eval --protocol replay`, full resolution, CD m² / F@0.1 m), one → three:
+//! `realtime.yaml` PandaSet ×2 0.0696 / 0.918 → 0.0691 / 0.921, ×3 0.0899 / 0.905 → 0.0896 / 0.907, KITTI-360 ×2
+//! 0.0558 / 0.852 → 0.0555 / 0.855; `default.yaml` (rigid) PandaSet ×2 0.0762 / 0.907 → 0.0755 / 0.910,
+//! KITTI-360 ×2 0.0557 / 0.852 → 0.0554 / 0.855. Two neighbours gain three quarters of that, four or six no
+//! more than three; weights 1 / (d + 0.05) instead of the inverse square gain half; the softening 0.01–0.05 m is
+//! even. A 3-nearest query costs about twice a nearest-point one, so `realtime.yaml` keeps one neighbour.
 
 use serde::{Deserialize, Serialize};
 
 use crate::cloud::NearestNeighbors;
+
+/// Softening (m) of the inverse-square weights: neighbours nearer than this weigh about the same.
+pub const SOFTENING: f32 = 0.05;
+/// A nearest neighbour this close (m; the sensors' range noise is 2–3 cm) is the same sample of the surface: the
+/// point moves towards it alone, and the dearer search for more neighbours is skipped (replay PandaSet ×2: the
+/// same F and CD as searching every point, 0.03 m; 0.06 m: F −0.0002; 0.1 m: −0.001).
+pub const SAME_SAMPLE: f32 = 0.03;
+/// Most neighbours a blended point may move towards.
+pub const MAX_NEIGHBORS: usize = 4;
 
 /// Settings of the blend.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -26,17 +46,34 @@ pub struct BlendConfig {
     pub enabled: bool,
     /// Largest distance (m) to a neighbour that is still the same surface.
     pub radius: f32,
+    /// Nearest points of the other sweep whose weighted mean a point moves towards (1..=[`MAX_NEIGHBORS`]; 1 by
+    /// default, as the paper-protocol tables were measured: `default.yaml` and `quality.yaml` set 3).
+    pub neighbors: usize,
 }
 
 impl Default for BlendConfig {
     fn default() -> Self {
-        Self { enabled: true, radius: 2.0 }
+        Self { enabled: true, radius: 2.0, neighbors: 1 }
+    }
+}
+
+/// How far a blend reaches: the radius (m) and the neighbour count of [`BlendConfig`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlendReach {
+    pub radius: f32,
+    pub neighbors: usize,
+}
+
+impl From<&BlendConfig> for BlendReach {
+    fn from(c: &BlendConfig) -> Self {
+        Self { radius: c.radius, neighbors: c.neighbors }
     }
 }
 
 /// The nearer sweep's points `near` (already at the target time), each moved by `weight` (0 ≤ weight ≤ ½, the
-/// other sweep's time share) towards its nearest neighbour in the other sweep. `to_other` maps a moved point into
-/// the frame `other_tree` was built in, `from_other` maps the neighbour back: the tree is built once per sweep.
+/// other sweep's time share) towards the weighted mean of its nearest neighbours in the other sweep. `to_other`
+/// maps a moved point into the frame `other_tree` was built in, `from_other` maps the mean back: the tree is built
+/// once per sweep. A neighbour count outside 1..=[`MAX_NEIGHBORS`] is clamped into it (the settings refuse one).
 pub fn blend_towards(
     near: &[[f32; 3]],
     other_tree: &NearestNeighbors,
@@ -44,20 +81,60 @@ pub fn blend_towards(
     to_other: impl Fn(&[f32; 3]) -> [f32; 3] + Sync,
     from_other: impl Fn(&[f32; 3]) -> [f32; 3] + Sync,
     weight: f32,
-    radius: f32,
+    reach: BlendReach,
 ) -> Vec<[f32; 3]> {
     use rayon::prelude::*;
     let queries: Vec<[f32; 3]> = near.par_iter().map(&to_other).collect();
-    let matches = other_tree.nearest(&queries);
-    let r2 = radius * radius;
+    let targets = match reach.neighbors.clamp(1, MAX_NEIGHBORS) {
+        1 => surface_targets::<1>(other_tree, other, &queries, reach.radius),
+        2 => surface_targets::<2>(other_tree, other, &queries, reach.radius),
+        3 => surface_targets::<3>(other_tree, other, &queries, reach.radius),
+        _ => surface_targets::<MAX_NEIGHBORS>(other_tree, other, &queries, reach.radius),
+    };
     near.par_iter()
-        .zip(matches.index.par_iter().zip(&matches.sq_dist))
-        .map(|(p, (&j, &d2))| {
-            if d2 > r2 {
-                return *p;
+        .zip(targets.par_iter())
+        .map(|(p, target)| match target {
+            None => *p,
+            Some(t) => {
+                let b = from_other(t);
+                [p[0] + weight * (b[0] - p[0]), p[1] + weight * (b[1] - p[1]), p[2] + weight * (b[2] - p[2])]
             }
-            let b = from_other(&other[j as usize]);
-            [p[0] + weight * (b[0] - p[0]), p[1] + weight * (b[1] - p[1]), p[2] + weight * (b[2] - p[2])]
+        })
+        .collect()
+}
+
+/// For every query (in the other sweep's frame), where it moves towards: its nearest point of `other` when that
+/// is within [`SAME_SAMPLE`], else the inverse-square-weighted mean of its `K` nearest; `None` when the nearest is
+/// farther than `radius`. Most queries stop at the first, cheap search (PandaSet: 72–83 %).
+fn surface_targets<const K: usize>(
+    tree: &NearestNeighbors,
+    other: &[[f32; 3]],
+    queries: &[[f32; 3]],
+    radius: f32,
+) -> Vec<Option<[f32; 3]>> {
+    use rayon::prelude::*;
+    let (r2, same2, soft2) = (radius * radius, SAME_SAMPLE * SAME_SAMPLE, SOFTENING * SOFTENING);
+    let nearest = tree.nearest(queries);
+    queries
+        .par_iter()
+        .zip(nearest.index.par_iter().zip(&nearest.sq_dist))
+        .with_min_len(1024)
+        .map(|(q, (&i, &d2))| {
+            if d2 > r2 || d2.is_nan() {
+                return None;
+            }
+            if K == 1 || d2 <= same2 {
+                return Some(other[i as usize]);
+            }
+            let (mut sum, mut total) = ([0.0f32; 3], 0.0f32);
+            // Slots at +∞ (a sweep of fewer than K points) weigh nothing.
+            for &(j, d2) in tree.nearest_few::<K>(q).iter().filter(|f| f.1.is_finite()) {
+                let w = 1.0 / (d2 + soft2);
+                let o = &other[j as usize];
+                sum = [sum[0] + w * o[0], sum[1] + w * o[1], sum[2] + w * o[2]];
+                total += w;
+            }
+            Some(sum.map(|v| v / total))
         })
         .collect()
 }
@@ -70,7 +147,7 @@ pub fn blend_towards_registered(
     other: &[[f32; 3]],
     other_to_near: &nalgebra::Isometry3<f64>,
     weight: f32,
-    radius: f32,
+    reach: BlendReach,
 ) -> Vec<[f32; 3]> {
     use crate::model::baselines::transform_point;
     let near_to_other = other_to_near.inverse();
@@ -81,7 +158,7 @@ pub fn blend_towards_registered(
         |p| transform_point(&near_to_other, p),
         |p| transform_point(other_to_near, p),
         weight,
-        radius,
+        reach,
     )
 }
 
@@ -93,18 +170,49 @@ mod tests {
         *p
     }
 
+    fn one(radius: f32) -> BlendReach {
+        BlendReach { radius, neighbors: 1 }
+    }
+
+    #[test]
+    fn several_neighbours_move_the_point_towards_their_inverse_square_mean() {
+        // Two samples of a line y = 1 at x = 0 and x = 0.3, and a far one; the point sits at x = 0.1.
+        let other = vec![[0.0, 1.0, 0.0], [0.3, 1.0, 0.0], [0.0, 9.0, 0.0]];
+        let tree = NearestNeighbors::new(&other);
+        let near = [[0.1f32, 0.0, 0.0]];
+        let reach = BlendReach { radius: 1.2, neighbors: 2 };
+        let out = blend_towards(&near, &tree, &other, same, same, 0.5, reach);
+        // Hand computed: d² = 1.01 and 1.04, weights 1 / (d² + 0.0025).
+        let (wa, wb) = (1.0 / (1.01 + 0.0025), 1.0 / (1.04 + 0.0025));
+        let mean_x = (wa * 0.0 + wb * 0.3) / (wa + wb);
+        assert!((out[0][0] - (0.1 + 0.5 * (mean_x - 0.1))).abs() < 1e-6, "{:?}", out[0]);
+        assert!((out[0][1] - 0.5).abs() < 1e-6, "halfway to the line: {:?}", out[0]);
+        // Three neighbours bring in the far one too, with its small weight.
+        let three = blend_towards(&near, &tree, &other, same, same, 0.5, BlendReach { neighbors: 3, ..reach });
+        let wc = 1.0 / (0.01 + 81.0 + 0.0025);
+        let mean_y = (wa + wb + wc * 9.0) / (wa + wb + wc);
+        assert!((three[0][1] - 0.5 * mean_y).abs() < 1e-5, "{:?}", three[0]);
+        // The gate is on the nearest neighbour: beyond the radius the point stays.
+        let gated = blend_towards(&near, &tree, &other, same, same, 0.5, BlendReach { radius: 0.9, ..reach });
+        assert_eq!(gated, near);
+        // A sweep of one point: the slots beyond it weigh nothing.
+        let lone = NearestNeighbors::new(&other[..1]);
+        let out = blend_towards(&near, &lone, &other[..1], same, same, 0.5, BlendReach { neighbors: 4, ..reach });
+        assert!((out[0][0] - 0.05).abs() < 1e-6 && (out[0][1] - 0.5).abs() < 1e-6, "{:?}", out[0]);
+    }
+
     #[test]
     fn points_move_by_the_weight_towards_their_neighbour_within_the_radius() {
         let near = vec![[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]];
         let other = vec![[0.2, 0.0, 0.0], [10.0, 0.4, 0.0], [25.0, 0.0, 0.0]];
         let tree = NearestNeighbors::new(&other);
-        let out = blend_towards(&near, &tree, &other, same, same, 0.5, 0.5);
+        let out = blend_towards(&near, &tree, &other, same, same, 0.5, one(0.5));
         assert_eq!(out[0], [0.1, 0.0, 0.0]);
         assert_eq!(out[1], [10.0, 0.2, 0.0]);
         // The neighbour is 5 m away: another surface, the point stays.
         assert_eq!(out[2], [20.0, 0.0, 0.0]);
         // Weight 0 is the nearer sweep itself.
-        assert_eq!(blend_towards(&near, &tree, &other, same, same, 0.0, 0.5), near);
+        assert_eq!(blend_towards(&near, &tree, &other, same, same, 0.0, one(0.5)), near);
     }
 
     #[test]
@@ -119,7 +227,7 @@ mod tests {
             |p| [p[0] + 100.0, p[1], p[2]],
             |p| [p[0] - 100.0, p[1], p[2]],
             0.25,
-            0.5,
+            one(0.5),
         );
         assert!((out[0][0] - 0.05).abs() < 1e-5, "{:?}", out[0]);
     }

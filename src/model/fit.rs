@@ -50,7 +50,7 @@ use serde::{Deserialize, Serialize};
 use nalgebra::Isometry3;
 
 use super::baselines::{interpolate, transform_point, EgoMotion, IcpConfig};
-use super::blend::{blend_towards, blend_towards_registered};
+use super::blend::{blend_towards, blend_towards_registered, BlendReach};
 use super::flow::FlowNetwork;
 use super::ground_rays::{recast_ground, GroundRaysConfig};
 use super::losses::{LossConfig, WindowLosses};
@@ -133,6 +133,9 @@ pub struct FitConfig {
     pub assembly: Assembly,
     /// Largest distance to the other frame's point that the `blended` assembly still blends with.
     pub blend_radius: f32,
+    /// Nearest points of the other frame whose weighted mean a blended point moves towards
+    /// ([`crate::model::blend`]; 1..=4; 1, the nearest alone, unless a config asks for more).
+    pub blend_neighbors: usize,
     /// How the `trajectory` assembly snaps flowed points onto the real sweeps ([`crate::model::trajectory`]).
     pub snap: Snap,
     /// Largest distance from a flowed point to its snapping partner that is still the same surface.
@@ -161,6 +164,7 @@ impl Default for FitConfig {
             losses: LossConfig::default(),
             assembly: Assembly::Blended,
             blend_radius: 2.0,
+            blend_neighbors: 1,
             snap: Snap::Auto,
             snap_radius: 2.0,
             predict_voxel: 0.0,
@@ -313,6 +317,11 @@ impl<N: FlowNetwork> LearnedModel<N> {
     /// Frame `source`'s points moved to `stamp` by the fitted flow, in the common frame. With the moving-point
     /// test only the moving points are evaluated (the others keep their place): a few per cent of a sweep. Their
     /// voxels share the flow of their first moving point (before, of their first point, moving or not).
+    /// The `blended` assembly's reach: radius and neighbour count.
+    fn blend_reach(&self) -> BlendReach {
+        BlendReach { radius: self.config.blend_radius, neighbors: self.config.blend_neighbors }
+    }
+
     fn warped_points(&mut self, source: usize, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
         let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         let frame_times = fitted.times.frame_times();
@@ -504,11 +513,8 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs();
                 if weight > 0.0 && self.config.ego_motion.enabled {
                     let to_sensor = self.to_sensor_at(stamp)?;
-                    let (radius, ground, objects) = (
-                        self.config.blend_radius,
-                        &self.config.ego_motion.ground_rays,
-                        &self.config.ego_motion.objects,
-                    );
+                    let (reach, ground, objects) =
+                        (self.blend_reach(), &self.config.ego_motion.ground_rays, &self.config.ego_motion.objects);
                     let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
                     let Fitted { sweeps, poses, trees, objects: found, .. } = fitted;
                     let other_to_sensor = to_sensor * poses[other];
@@ -522,7 +528,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                             let raw = &sweeps[other].xyz;
                             let tree = trees[other].get_or_insert_with(|| crate::cloud::NearestNeighbors::new(raw));
                             let mut xyz =
-                                blend_towards_registered(&xyz, tree, raw, &other_to_sensor, weight as f32, radius);
+                                blend_towards_registered(&xyz, tree, raw, &other_to_sensor, weight as f32, reach);
                             // Then the ground along the nearer sweep's own rays.
                             if ground.enabled {
                                 recast_ground(&mut xyz, &sweeps[nearer].xyz, raw, &other_to_sensor, ground);
@@ -552,7 +558,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                     let far = self.warped_points(other, stamp)?;
                     let tree = crate::cloud::NearestNeighbors::new(&far);
                     let same = |p: &[f32; 3]| *p;
-                    xyz = blend_towards(&xyz, &tree, &far, same, same, weight as f32, self.config.blend_radius);
+                    xyz = blend_towards(&xyz, &tree, &far, same, same, weight as f32, self.blend_reach());
                 }
                 let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
                 Ok(moved_sweep(&fitted.sweeps[nearer], xyz, stamp))

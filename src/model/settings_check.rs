@@ -6,6 +6,7 @@
 //! typos that would allocate without limit (a 10⁹-wide layer).
 
 use super::baselines::IcpConfig;
+use super::blend::MAX_NEIGHBORS;
 use super::fit::{EgoMotionConfig, FitConfig};
 use super::losses::LossConfig;
 use super::moving_points::MovingPointsConfig;
@@ -109,6 +110,7 @@ fn fit(prefix: &str, c: &FitConfig) -> Checked {
     real(prefix, "min_improvement", c.min_improvement as f64, 0.0, false, 1.0)?;
     losses(&format!("{prefix}.losses"), &c.losses)?;
     real(prefix, "blend_radius", c.blend_radius as f64, 0.0, true, 1000.0)?;
+    count(prefix, "blend_neighbors", c.blend_neighbors, 1, MAX_NEIGHBORS)?;
     real(prefix, "snap_radius", c.snap_radius as f64, 0.0, true, 1000.0)?;
     real(prefix, "predict_voxel", c.predict_voxel as f64, 0.0, false, 100.0)?;
     ego_motion(&format!("{prefix}.ego_motion"), &c.ego_motion)
@@ -137,6 +139,7 @@ impl ModelSettings {
         let rigid = "model_settings.rigid";
         icp(&format!("{rigid}.icp"), &self.rigid.icp)?;
         real(&format!("{rigid}.blend"), "radius", self.rigid.blend.radius as f64, 0.0, true, 1000.0)?;
+        count(&format!("{rigid}.blend"), "neighbors", self.rigid.blend.neighbors, 1, MAX_NEIGHBORS)?;
         let render = format!("{rigid}.render");
         named(&render, self.rigid.render.validate(&render))?;
         let ground = format!("{rigid}.ground_rays");
@@ -154,6 +157,23 @@ mod tests {
     #[test]
     fn the_defaults_are_valid() {
         ModelSettings::default().validate().unwrap();
+    }
+
+    #[test]
+    fn a_blend_neighbour_count_outside_one_to_four_is_refused() {
+        for bad in [0, MAX_NEIGHBORS + 1] {
+            let mut s = ModelSettings::default();
+            s.rigid.blend.neighbors = bad;
+            let e = s.validate().unwrap_err();
+            assert_eq!(e.name, "model_settings.rigid.blend.neighbors");
+            assert_eq!(e.reason, format!("{bad} must lie in 1..=4"));
+            let mut s = ModelSettings::default();
+            s.neurogauss.fit.blend_neighbors = bad;
+            assert_eq!(s.validate().unwrap_err().name, "model_settings.neurogauss.fit.blend_neighbors");
+        }
+        let mut s = ModelSettings::default();
+        (s.rigid.blend.neighbors, s.neurogauss.fit.blend_neighbors) = (3, MAX_NEIGHBORS);
+        s.validate().unwrap();
     }
 
     #[test]

@@ -104,7 +104,7 @@ impl SceneModel for RigidEgoMotion {
                 &fitted.sweeps[other].xyz,
                 &other_motion,
                 weight as f32,
-                blend.radius,
+                (&blend).into(),
             )
         };
         // Last, the ground: each ground point along its own ray onto the ground at t.
