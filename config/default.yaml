@@ -66,7 +66,7 @@
           radius: 2.0
           # Move towards the inverse-square-weighted mean of this many nearest points of the other sweep (1..=4):
           # its surface, not one of its samples. Replay, 1 → 3 (CD / F): PandaSet ×2 0.0762 / 0.907 → 0.0755 /
-          # 0.910, ×3 0.0943 / 0.891 → 0.0939 / 0.893; KITTI-360 ×2 0.0557 / 0.852 → 0.0554 / 0.855.
+          # 0.910, ×3 0.0943 / 0.891 → 0.0939 / 0.892; KITTI-360 ×2 0.0557 / 0.852 → 0.0554 / 0.855.
           neighbors: 3
         ground_rays:
           # Last, the ground (src/model/ground_rays.rs): each ground point of the synthetic sweep re-cast along

@@ -2,10 +2,11 @@
 #
 # For offline densification and evaluation, where latency does not matter: NeuroGauss4D-PCI (W = 128), ego-motion
 # first, fitted on 8192 points per sweep for 20 Adam steps per window from the previous window's network, the
-# blended assembly towards 3 neighbours, the papers' middle interval, every interval filled; ~100 ms per window on
+# blended assembly towards 3 neighbours, the papers' middle interval, every interval filled; 100–150 ms a window on
 # 2 cores. Replay protocol (README, "Accuracy at full resolution"), PandaSet CD / F: ×2 0.0689 / 0.921, ×3
 # 0.0847 / 0.907, better than realtime.yaml (0.0696 / 0.918, 0.0899 / 0.905) and rigid. On the papers' 8192-point
-# protocol, whose windows do not overlap (so the warm start helps nothing), it scores 0.5347 / EMD 100.21.
+# protocol, whose windows do not overlap (the warm start carries a network from 4 sweeps away), it loses: CD 0.5358
+# / EMD 100.14, behind copy-nearest (0.5286 / 99.48), rigid and the 100-step cold fit (0.5234 / 99.54).
 # `lidar_upsampler bag IN OUT --topic T --config config/quality.yaml` (or the node with --params-file).
 /**:
   ros__parameters:
@@ -57,6 +58,9 @@
           enabled: true
           # Largest distance (m) to the other sweep's point that is still the same surface.
           radius: 2.0
+          # Move towards the inverse-square-weighted mean of this many nearest points of the other sweep (1..=4),
+          # as default.yaml (with `model: rigid`).
+          neighbors: 3
 
       neurogauss:
         # Latent width W of the 4D field and the head (the paper's DHB setting; NeuralPCI used 512).
@@ -74,12 +78,12 @@
           # Fitting subsample per sweep.
           fit_points: 8192
           # The blend moves each point towards the inverse-square-weighted mean of its 3 nearest points of the other
-          # sweep (src/model/blend.rs): PandaSet ×2 F 0.918 → 0.921.
+          # sweep (src/model/blend.rs). This config, 1 → 3: PandaSet ×2 CD 0.0694 → 0.0689, F 0.918 → 0.921; ×3
+          # 0.0850 → 0.0847, F 0.906 → 0.907.
           blend_neighbors: 3
           # Both middle sweeps warped to t, the nearer blended towards the other (src/model/blend.rs).
           assembly: blended
           # Ego-motion first, the residual fitted on and applied to the moving points only (as realtime.yaml).
-          # Replay PandaSet ×2: CD 0.0785, F 0.901, above ground 0.0806 (realtime.yaml 0.0811 / 0.881 / 0.0793).
           ego_motion:
             # Register the window and fit only the residual.
             enabled: true

@@ -87,9 +87,10 @@ impl KdTree {
     }
 
     /// The `K` nearest points to `query`, nearest first, as (index, squared distance), for a small `K` known at
-    /// compile time: the candidates live in a fixed array, not a growing row (at `K` = 3 on PandaSet sweeps
-    /// about 0.65 µs a query against 0.9 µs through [`KdTree::k_nearest_into`], and 0.35 µs for the nearest alone). Of equally near points, the first the search meets.
-    /// Slots beyond the tree's size, and every slot of a query that is not finite, are (0, +∞).
+    /// compile time: the candidates live in a fixed array, not a growing row (at `K` = 3 on PandaSet sweeps about
+    /// 0.65 µs a query against 0.9 µs through [`KdTree::k_nearest_into`], and 0.35 µs for the nearest alone).
+    /// Of equally near points, the first the search meets. Slots beyond the tree's size, and every slot of a query
+    /// that is not finite, are (0, +∞).
     pub fn nearest_few<const K: usize>(&self, query: &[f32; 3]) -> [(u32, f32); K] {
         let mut found = [(0usize, f32::INFINITY); K];
         if K == 0 || !finite(query) {
@@ -298,7 +299,8 @@ mod tests {
 
     #[test]
     fn nearest_few_matches_a_full_sort_in_distance_and_names_points_that_near() {
-        for (seed, n) in [(6, 2), (7, 3000), (8, 40_000)] {
+        // The scenes hold 50 duplicates at the origin: equally near points must still be three different ones.
+        for (seed, n) in [(6, 10), (7, 3000), (8, 40_000)] {
             let (points, queries) = scene(seed, n);
             let tree = KdTree::new(&points);
             for q in queries.iter().take(400) {
@@ -306,20 +308,26 @@ mod tests {
                 all.sort_by(f32::total_cmp);
                 let few: [(u32, f32); 3] = tree.nearest_few(q);
                 for (slot, &(i, d)) in few.iter().enumerate() {
-                    if slot < points.len() {
-                        assert_eq!(d, all[slot], "seed {seed}, slot {slot}, query {q:?}");
-                        assert_eq!(sq_dist(&points[i as usize], q), d, "the index names a point that near");
-                    } else {
-                        assert_eq!((i, d), (0, f32::INFINITY), "a slot beyond the tree's size");
-                    }
+                    assert_eq!(d, all[slot], "seed {seed}, slot {slot}, query {q:?}");
+                    assert_eq!(sq_dist(&points[i as usize], q), d, "the index names a point that near");
                 }
-                let distinct: std::collections::HashSet<u32> = few.iter().take(points.len()).map(|f| f.0).collect();
-                assert_eq!(distinct.len(), points.len().min(3), "three different points");
+                let distinct: std::collections::HashSet<u32> = few.iter().map(|f| f.0).collect();
+                assert_eq!(distinct.len(), 3, "three different points");
             }
         }
-        let tree = KdTree::new(&[[0.0, 0.0, 0.0]]);
+        // Fewer points than slots: the real ones first (point 1 is the nearer), the rest empty at +∞.
+        let tree = KdTree::new(&[[0.0, 0.0, 10.0], [0.0, 3.0, 4.0]]);
+        assert_eq!(tree.nearest_few::<3>(&[0.0, 0.0, 0.0]), [(1, 25.0), (0, 100.0), (0, f32::INFINITY)]);
         assert_eq!(tree.nearest_few::<2>(&[f32::NAN, 0.0, 0.0]), [(0, f32::INFINITY); 2]);
-        assert_eq!(tree.nearest_few::<2>(&[0.0, 3.0, 4.0]), [(0, 25.0), (0, f32::INFINITY)]);
+    }
+
+    #[test]
+    fn nearest_few_of_one_is_the_nearest() {
+        let (points, queries) = scene(9, 20_000);
+        let tree = KdTree::new(&points);
+        for q in &queries {
+            assert_eq!(tree.nearest_few::<1>(q)[0].1, tree.nearest(q).1, "query {q:?}");
+        }
     }
 
     #[test]

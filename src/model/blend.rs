@@ -7,8 +7,8 @@
 //! inverse-square-distance mean of its [`BlendConfig::neighbors`] nearest points in the other sweep (weights
 //! 1 / (d² + [`SOFTENING`]²)): one neighbour snaps the point towards a single sample of the other scan pattern,
 //! three interpolate between the samples around it, so the blended point lies on the other sweep's surface
-//! rather than on one of its samples. A point whose nearest neighbour is farther than `radius` faces another
-//! object (something that appeared or was occluded): it stays where it is. The output keeps the nearer sweep's
+//! rather than on one of its samples. A neighbour farther than `radius` is another object (something that
+//! appeared or was occluded) and takes no part; a point whose nearest neighbour is that far stays where it is. The output keeps the nearer sweep's
 //! points, order and attributes: a real sensor's scan pattern and count.
 //!
 //! The radius was measured with `tests/interpolation.rs` (PandaSet at 5 Hz, rigid ego-motion, midpoint sweeps
@@ -35,8 +35,9 @@ pub const SOFTENING: f32 = 0.05;
 /// point moves towards it alone, and the dearer search for more neighbours is skipped (replay PandaSet ×2: the
 /// same F and CD as searching every point, 0.03 m; 0.06 m: F −0.0002; 0.1 m: −0.001).
 pub const SAME_SAMPLE: f32 = 0.03;
-/// Most neighbours a blended point may move towards.
+/// Most neighbours a blended point may move towards (`blend_towards` has one arm per count).
 pub const MAX_NEIGHBORS: usize = 4;
+const _: () = assert!(MAX_NEIGHBORS == 4, "blend_towards matches the counts 1..=4");
 
 /// Settings of the blend.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -71,7 +72,8 @@ impl From<&BlendConfig> for BlendReach {
 }
 
 /// The nearer sweep's points `near` (already at the target time), each moved by `weight` (0 ≤ weight ≤ ½, the
-/// other sweep's time share) towards the weighted mean of its nearest neighbours in the other sweep. `to_other`
+/// other sweep's time share) towards the weighted mean of its nearest neighbours in the other sweep (those within
+/// the radius; a point whose nearest is beyond it stays). `to_other`
 /// maps a moved point into the frame `other_tree` was built in, `from_other` maps the mean back: the tree is built
 /// once per sweep. A neighbour count outside 1..=[`MAX_NEIGHBORS`] is clamped into it (the settings refuse one).
 pub fn blend_towards(
@@ -89,7 +91,7 @@ pub fn blend_towards(
         1 => surface_targets::<1>(other_tree, other, &queries, reach.radius),
         2 => surface_targets::<2>(other_tree, other, &queries, reach.radius),
         3 => surface_targets::<3>(other_tree, other, &queries, reach.radius),
-        _ => surface_targets::<MAX_NEIGHBORS>(other_tree, other, &queries, reach.radius),
+        _ => surface_targets::<4>(other_tree, other, &queries, reach.radius),
     };
     near.par_iter()
         .zip(targets.par_iter())
@@ -104,8 +106,8 @@ pub fn blend_towards(
 }
 
 /// For every query (in the other sweep's frame), where it moves towards: its nearest point of `other` when that
-/// is within [`SAME_SAMPLE`], else the inverse-square-weighted mean of its `K` nearest; `None` when the nearest is
-/// farther than `radius`. Most queries stop at the first, cheap search (PandaSet: 72–83 %).
+/// is within [`SAME_SAMPLE`], else the inverse-square-weighted mean of those of its `K` nearest within `radius`;
+/// `None` when the nearest is farther than `radius`. Most queries stop at the first, cheap search (PandaSet: 72–83 %).
 fn surface_targets<const K: usize>(
     tree: &NearestNeighbors,
     other: &[[f32; 3]],
@@ -127,8 +129,9 @@ fn surface_targets<const K: usize>(
                 return Some(other[i as usize]);
             }
             let (mut sum, mut total) = ([0.0f32; 3], 0.0f32);
-            // Slots at +∞ (a sweep of fewer than K points) weigh nothing.
-            for &(j, d2) in tree.nearest_few::<K>(q).iter().filter(|f| f.1.is_finite()) {
+            // Only neighbours within the radius are the same surface (the nearest one is); slots at +∞ (a sweep
+            // of fewer than K points) are beyond it too.
+            for &(j, d2) in tree.nearest_few::<K>(q).iter().filter(|f| f.1 <= r2) {
                 let w = 1.0 / (d2 + soft2);
                 let o = &other[j as usize];
                 sum = [sum[0] + w * o[0], sum[1] + w * o[1], sum[2] + w * o[2]];
@@ -187,11 +190,14 @@ mod tests {
         let mean_x = (wa * 0.0 + wb * 0.3) / (wa + wb);
         assert!((out[0][0] - (0.1 + 0.5 * (mean_x - 0.1))).abs() < 1e-6, "{:?}", out[0]);
         assert!((out[0][1] - 0.5).abs() < 1e-6, "halfway to the line: {:?}", out[0]);
-        // Three neighbours bring in the far one too, with its small weight.
+        // A third neighbour 9 m away is another surface, beyond the radius: it takes no part ...
         let three = blend_towards(&near, &tree, &other, same, same, 0.5, BlendReach { neighbors: 3, ..reach });
+        assert_eq!(three, out);
+        // ... and within a 10 m radius it does, with its small weight.
+        let wide = blend_towards(&near, &tree, &other, same, same, 0.5, BlendReach { radius: 10.0, neighbors: 3 });
         let wc = 1.0 / (0.01 + 81.0 + 0.0025);
         let mean_y = (wa + wb + wc * 9.0) / (wa + wb + wc);
-        assert!((three[0][1] - 0.5 * mean_y).abs() < 1e-5, "{:?}", three[0]);
+        assert!((wide[0][1] - 0.5 * mean_y).abs() < 1e-5 && wide[0][1] > 0.5 + 1e-4, "{:?}", wide[0]);
         // The gate is on the nearest neighbour: beyond the radius the point stays.
         let gated = blend_towards(&near, &tree, &other, same, same, 0.5, BlendReach { radius: 0.9, ..reach });
         assert_eq!(gated, near);

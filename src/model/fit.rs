@@ -314,14 +314,14 @@ impl<N: FlowNetwork> LearnedModel<N> {
         &self.config
     }
 
-    /// Frame `source`'s points moved to `stamp` by the fitted flow, in the common frame. With the moving-point
-    /// test only the moving points are evaluated (the others keep their place): a few per cent of a sweep. Their
-    /// voxels share the flow of their first moving point (before, of their first point, moving or not).
     /// The `blended` assembly's reach: radius and neighbour count.
     fn blend_reach(&self) -> BlendReach {
         BlendReach { radius: self.config.blend_radius, neighbors: self.config.blend_neighbors }
     }
 
+    /// Frame `source`'s points moved to `stamp` by the fitted flow, in the common frame. With the moving-point
+    /// test only the moving points are evaluated (the others keep their place): a few per cent of a sweep. Their
+    /// voxels share the flow of their first moving point (before, of their first point, moving or not).
     fn warped_points(&mut self, source: usize, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
         let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         let frame_times = fitted.times.frame_times();
