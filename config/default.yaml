@@ -89,9 +89,10 @@
           # at least min_range (m) from the sensor is replaced by where its own ray (its direction in its own frame)
           # meets the far field of the moved sweep at t, unless that lies more than max_shift (m) from it. Far out
           # a moved sweep's samples sit between the rays the sensor fires at t; rendered, they lie on them. Replay
-          # ×2, F@0.1 m: PandaSet rigid 0.902 → 0.907, real-time NeuroGauss 0.914 → 0.918 (CD unchanged);
-          # KITTI-360 and Ouster unchanged. Rendering every ray (min_range 0, rigid only: rays that meet
-          # nothing are dropped) loses on PandaSet (×2 CD 0.0836 / F 0.895 against 0.0763 / 0.902).
+          # ×2, F@0.1 m: PandaSet rigid 0.902 → 0.907 (with the 3-neighbour blend 0.906 → 0.910, all of it in
+          # the driving intervals), real-time NeuroGauss 0.914 → 0.918 (CD unchanged); KITTI-360 and Ouster
+          # unchanged. Rendering every ray (min_range 0, rigid only: rays that meet nothing are dropped) loses on
+          # PandaSet (×2 CD 0.0836 / F 0.895 against 0.0763 / 0.902).
           enabled: true
           # Horizontal range (m) from which the rays are rendered (0: every ray, rigid only).
           min_range: 40.0
