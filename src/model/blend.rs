@@ -107,7 +107,8 @@ pub fn blend_towards(
 
 /// For every query (in the other sweep's frame), where it moves towards: its nearest point of `other` when that
 /// is within [`SAME_SAMPLE`], else the inverse-square-weighted mean of those of its `K` nearest within `radius`;
-/// `None` when the nearest is farther than `radius`. Most queries stop at the first, cheap search (PandaSet: 72–83 %).
+/// `None` when the nearest is farther than `radius`. Many queries stop at the first, cheap search (PandaSet: 72–83 %
+/// while the ego car stands, about a third once it drives).
 fn surface_targets<const K: usize>(
     tree: &NearestNeighbors,
     other: &[[f32; 3]],
