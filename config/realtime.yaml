@@ -109,10 +109,11 @@
           warm_start: true
           # Fitting subsample per sweep.
           fit_points: 1024
-          # The blend moves a point towards its nearest point of the other sweep alone (1), not the weighted mean
-          # of its 3 nearest (default.yaml, quality.yaml): 3 scores PandaSet ×2 CD 0.0691 / F 0.921 (against 0.0696
-          # / 0.918) but adds ~20 ms per window on two cores, and bench then skips 4–5 of 37 windows at 10 Hz.
-          blend_neighbors: 1
+          # The blend moves a point towards the weighted mean of its 3 nearest points of the other sweep (as
+          # default.yaml, quality.yaml): PandaSet ×2 CD 0.0691 / F 0.921 against 0.0696 / 0.918 with the nearest
+          # alone (1); one k-d tree search per point that stops at the nearest when it is within 3 cm keeps it
+          # within the real-time window (bench: 0 of 37 windows skipped at 10 Hz).
+          blend_neighbors: 3
           # The nearer sweep warped to t and blended towards the other sweep of the interval as registered
           # (ego-motion first: through that sweep's own k-d tree, no second prediction). Replay PandaSet ×2:
           # CD 0.0745 / F 0.902 / above ground 0.0758 (0.0728 before the midpoint tie rule) against 0.0811 / 0.881 /

@@ -1,28 +1,37 @@
 //! A static 3-D k-d tree for exact nearest-neighbour queries on LiDAR sweeps.
 //!
-//! Built once from a slice of points: each node splits its points at the median of their widest coordinate (the
-//! points' own bounding box, not the cell's), down to leaves of at most [`LEAF`] points; the points are stored in
-//! leaf order, so a leaf is one contiguous run. A query descends to its own leaf first, then visits the far side
-//! of a split only while the split plane is nearer than the best point found. Median splits bound the depth by
-//! log₂ of the point count, so the query's explicit stack is fixed-size and nothing recurses.
+//! Built once from a slice of points: each node splits its points near the median of their widest coordinate
+//! (the points' own bounding box, not the cell's; the median of a sample, see [`split_near_median`]), down to
+//! leaves of at most [`LEAF`] points. A leaf is stored as one block of coordinate rows (all x, all y, all z), so
+//! its distances to a query are one packed pass and the leaf is skipped at once when none of them beats the
+//! best so far. A query descends to its own leaf first, then visits the far side of a split only while the split
+//! plane is nearer than the best point found. Every split leaves each side at least [`MIN_SHARE`] of its points,
+//! which bounds the depth, so the query's explicit stack is fixed-size and nothing recurses.
 //!
 //! Why not kiddo (the dependency this replaced): on PandaSet sweeps (106k points, queries from the neighbouring
 //! sweep) its `ImmutableKdTree` answered a nearest-point query in ~0.5–0.6 µs and this tree in ~0.27–0.31 µs,
 //! and 2× on a 6k-point ICP target too; nearest-neighbour queries were over half of a real-time window's CPU
 //! time (blend, ICP, the moving-point test, object registration). kiddo built faster (11 against 17 ms for 106k
 //! points); the build here splits its two halves in parallel from [`PARALLEL_BUILD`] points up.
+//!
+//! The blocks (2026-12-17, one thread, real PandaSet sweep pairs, 106k queries, medians of 9; against the
+//! row-per-point layout with 16-point leaves that came before): nearest point 27.5 → 26.3 ms (standing) and
+//! 35.7 → 31.0 ms (driving), three nearest 63.1 → 61.0 and 68.5 → 64.5 ms, build 15.7 → 13.3 ms. With
+//! 16-point blocks the nearest-point query was slower than before (the descent, not the leaf scan, is most of a
+//! query), with 64 the three-nearest one.
 
 use std::cmp::Ordering;
 
-/// Most points in a leaf (16 measured fastest of 6, 8, 12, 16 on PandaSet sweeps).
-pub const LEAF: usize = 16;
+/// Most points in a leaf, a power of two (32 measured fastest of 16, 32, 64 with the blocks; 16 of 6, 8, 12,
+/// 16 with one row per point).
+pub const LEAF: usize = 32;
 /// Nodes with at least this many points build their two halves in parallel.
 pub const PARALLEL_BUILD: usize = 16_384;
-/// Deepest possible tree: every split halves the points, and indices are `u32`.
+/// Deepest possible tree: every split leaves each side at least [`MIN_SHARE`] of its points, and indices are `u32`.
 const MAX_DEPTH: usize = 40;
 
 /// A node: `axis < 3` splits at `split` into children `a` (below) and `b` (at or above); `axis == LEAF_AXIS` is
-/// a leaf holding the stored points `a..b`.
+/// a leaf: block `a` of the tree's blocks, holding `b` points.
 #[derive(Debug, Clone, Copy)]
 struct Node {
     split: f32,
@@ -33,17 +42,83 @@ struct Node {
 
 const LEAF_AXIS: u32 = 3;
 
-/// The tree: the points in leaf order, each one's index in the slice it was built from, and the nodes (root 0).
-#[derive(Debug, Clone)]
-pub struct KdTree {
-    points: Vec<[f32; 3]>,
-    index: Vec<u32>,
-    nodes: Vec<Node>,
+/// A leaf's points, coordinate by coordinate, so that its distances to a query are one vector pass; the slots
+/// past the leaf's count hold +∞, which no finite query is near.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Block {
+    x: [f32; LEAF],
+    y: [f32; LEAF],
+    z: [f32; LEAF],
 }
 
+const _: () = assert!(LEAF.is_power_of_two(), "`smallest` halves the block");
+
+impl Block {
+    const EMPTY: Block = Block { x: [f32::INFINITY; LEAF], y: [f32::INFINITY; LEAF], z: [f32::INFINITY; LEAF] };
+
+    /// The squared distance from `q` to every slot (the same arithmetic as [`sq_dist`], slot by slot).
+    #[inline(always)]
+    fn sq_dists(&self, q: &[f32; 3]) -> [f32; LEAF] {
+        // Written as one zipped pass over the three rows: so it compiles to packed arithmetic.
+        let (qx, qy, qz) = (q[0], q[1], q[2]);
+        let mut d = [0.0f32; LEAF];
+        for (d, ((&x, &y), &z)) in d.iter_mut().zip(self.x.iter().zip(&self.y).zip(&self.z)) {
+            let (dx, dy, dz) = (x - qx, y - qy, z - qz);
+            *d = dx * dx + dy * dy + dz * dz;
+        }
+        d
+    }
+}
+
+/// The smallest of a block's distances, by halving (pairwise minima vectorise; a running minimum would not).
+#[inline(always)]
+fn smallest(d: &[f32; LEAF]) -> f32 {
+    let mut m = *d;
+    let mut width = LEAF;
+    while width > 1 {
+        width /= 2;
+        for l in 0..width {
+            m[l] = if m[l + width] < m[l] { m[l + width] } else { m[l] };
+        }
+    }
+    m[0]
+}
+
+/// The first slot at distance `m`, one of the distances.
+#[inline(always)]
+fn first_at(d: &[f32; LEAF], m: f32) -> usize {
+    d.iter().position(|&v| v == m).unwrap_or(0)
+}
+
+/// The tree: its leaves' points in blocks, each slot's index in the slice it was built from (`LEAF` per
+/// block), and the nodes (root 0).
+#[derive(Debug, Clone)]
+pub struct KdTree {
+    blocks: Vec<Block>,
+    index: Vec<u32>,
+    nodes: Vec<Node>,
+    len: usize,
+}
+
+#[cfg(test)]
 fn sq_dist(a: &[f32; 3], b: &[f32; 3]) -> f32 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+}
+
+/// Inserts slot `at` at squared distance `d` into `found` (sorted, nearest first) if it is nearer than the last
+/// one; of equally near ones, the first inserted stays first.
+#[inline(always)]
+fn insert<const K: usize>(found: &mut [(usize, f32); K], at: usize, d: f32) {
+    if d < found[K - 1].1 {
+        let mut to = K - 1;
+        while to > 0 && d < found[to - 1].1 {
+            found[to] = found[to - 1];
+            to -= 1;
+        }
+        found[to] = (at, d);
+    }
 }
 
 impl KdTree {
@@ -52,17 +127,30 @@ impl KdTree {
         assert!(!points.is_empty() && points.len() <= u32::MAX as usize, "a k-d tree needs 1..=u32::MAX points");
         // The points move with their indices while the tree is built: the partitions read no other memory.
         let mut entries: Vec<([f32; 3], u32)> = points.iter().zip(0..).map(|(&p, i)| (p, i)).collect();
-        let nodes = build(&mut entries, 0);
-        let (points, index) = entries.into_iter().unzip();
-        Self { points, index, nodes }
+        let mut nodes = build(&mut entries, 0);
+        let leaves = nodes.iter().filter(|n| n.axis == LEAF_AXIS).count();
+        let (mut blocks, mut index) = (Vec::with_capacity(leaves), Vec::with_capacity(leaves * LEAF));
+        for node in nodes.iter_mut().filter(|n| n.axis == LEAF_AXIS) {
+            let run = &entries[node.a as usize..node.b as usize];
+            let (mut block, mut ids) = (Block::EMPTY, [0u32; LEAF]);
+            for (l, &(p, i)) in run.iter().enumerate() {
+                // A point that is not finite is never near (nor a distance `NaN`, which `smallest` would pass on).
+                let p = if finite(&p) { p } else { [f32::INFINITY; 3] };
+                (block.x[l], block.y[l], block.z[l], ids[l]) = (p[0], p[1], p[2], i);
+            }
+            *node = Node { a: blocks.len() as u32, b: run.len() as u32, ..*node };
+            blocks.push(block);
+            index.extend_from_slice(&ids);
+        }
+        Self { blocks, index, nodes, len: points.len() }
     }
 
     pub fn len(&self) -> usize {
-        self.points.len()
+        self.len
     }
 
     pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
+        self.len == 0
     }
 
     /// The nearest point to `query`: its index in the built slice and its squared distance (of equally near
@@ -73,13 +161,11 @@ impl KdTree {
             return (0, f32::INFINITY);
         }
         let (mut best, mut best_at) = (f32::INFINITY, 0usize);
-        self.search(query, |a, b| {
-            for (j, p) in (a..b).zip(&self.points[a..b]) {
-                let d = sq_dist(p, query);
-                if d < best {
-                    best = d;
-                    best_at = j;
-                }
+        self.search(query, |leaf, _| {
+            let d = self.blocks[leaf].sq_dists(query);
+            let m = smallest(&d);
+            if m < best {
+                (best, best_at) = (m, leaf * LEAF + first_at(&d, m));
             }
             best
         });
@@ -92,26 +178,46 @@ impl KdTree {
     /// Of equally near points, the first the search meets. Slots beyond the tree's size, and every slot of a query
     /// that is not finite, are (0, +∞).
     pub fn nearest_few<const K: usize>(&self, query: &[f32; 3]) -> [(u32, f32); K] {
+        self.nearest_or_few::<K>(query, -1.0, f32::INFINITY)
+    }
+
+    /// [`KdTree::nearest_few`] within squared distance `reach`, in one search that stops at the nearest point
+    /// when that lies within squared distance `alone`: then slot 0 is the nearest point (as [`KdTree::nearest`]
+    /// finds it) and the other slots are (0, +∞). Slots beyond `reach` are (0, +∞) too. The search prunes by the
+    /// `K`-th nearest so far until it has met a point within `alone`, then by the nearest: never farther than
+    /// either answer needs, and without a second search for the queries that need all `K`.
+    pub fn nearest_or_few<const K: usize>(&self, query: &[f32; 3], alone: f32, reach: f32) -> [(u32, f32); K] {
+        const EMPTY: (u32, f32) = (0, f32::INFINITY);
         let mut found = [(0usize, f32::INFINITY); K];
         if K == 0 || !finite(query) {
-            return [(0, f32::INFINITY); K];
+            return [EMPTY; K];
         }
-        self.search(query, |a, b| {
-            for (j, p) in (a..b).zip(&self.points[a..b]) {
-                let d = sq_dist(p, query);
-                if d < found[K - 1].1 {
-                    // Insertion into the sorted array: shift the farther ones out by one.
-                    let mut at = K - 1;
-                    while at > 0 && d < found[at - 1].1 {
-                        found[at] = found[at - 1];
-                        at -= 1;
-                    }
-                    found[at] = (j, d);
+        self.search(query, |leaf, _| {
+            let d = self.blocks[leaf].sq_dists(query);
+            let m = smallest(&d);
+            if found[0].1 <= alone || m <= alone {
+                // The nearest alone from here on: this leaf or an earlier one holds a point within `alone`.
+                if m < found[0].1 {
+                    found[0] = (leaf * LEAF + first_at(&d, m), m);
                 }
+                found[0].1
+            } else {
+                if m < found[K - 1].1 {
+                    for (l, &d) in d.iter().enumerate() {
+                        insert(&mut found, leaf * LEAF + l, d);
+                    }
+                }
+                found[K - 1].1.min(reach)
             }
-            found[K - 1].1
         });
-        found.map(|(j, d)| if d.is_finite() { (self.index[j], d) } else { (0, d) })
+        let near = found[0].1 <= alone;
+        let mut out = [EMPTY; K];
+        for (slot, (o, &(at, d))) in out.iter_mut().zip(&found).enumerate() {
+            if d <= reach && d.is_finite() && (slot == 0 || !near) {
+                *o = (self.index[at], d);
+            }
+        }
+        out
     }
 
     /// The `k` nearest points to `query` (`1 ≤ k ≤ len`), nearest first; equally near ones by index. Appended to
@@ -125,9 +231,10 @@ impl KdTree {
         }
         let start = out.len();
         let mut worst = f32::INFINITY;
-        self.search(query, |a, b| {
-            for (j, p) in (a..b).zip(&self.points[a..b]) {
-                let item = (self.index[j], sq_dist(p, query));
+        self.search(query, |leaf, count| {
+            let d = self.blocks[leaf].sq_dists(query);
+            for (&i, &d) in self.index[leaf * LEAF..].iter().zip(&d[..count]) {
+                let item = (i, d);
                 let found = &out[start..];
                 if found.len() == k {
                     if !closer(&item, &found[k - 1]) {
@@ -145,7 +252,7 @@ impl KdTree {
         });
     }
 
-    /// Visits the leaves in search order: `visit` gets each leaf's range of stored positions and returns the
+    /// Visits the leaves in search order: `visit` gets each leaf's block and point count and returns the
     /// squared radius that still matters; a subtree beyond it is skipped.
     fn search(&self, query: &[f32; 3], mut visit: impl FnMut(usize, usize) -> f32) {
         let mut stack = [(0u32, 0.0f32); MAX_DEPTH];
@@ -191,7 +298,8 @@ fn closer(a: &(u32, f32), b: &(u32, f32)) -> bool {
 }
 
 /// The nodes of the subtree over `entries` (points with their indices, reordered in place into leaf order), its
-/// root first; leaf ranges are offset by `offset`, the subtree's first stored position.
+/// root first; a leaf holds its range `a..b` of stored positions, offset by `offset` (the subtree's first), until
+/// [`KdTree::new`] packs it into a block.
 fn build(entries: &mut [([f32; 3], u32)], offset: usize) -> Vec<Node> {
     let n = entries.len();
     if n <= LEAF {
@@ -205,9 +313,7 @@ fn build(entries: &mut [([f32; 3], u32)], offset: usize) -> Vec<Node> {
         }
     }
     let axis = (0..3).max_by(|&x, &y| (hi[x] - lo[x]).total_cmp(&(hi[y] - lo[y]))).expect("three axes");
-    let mid = n / 2;
-    entries.select_nth_unstable_by(mid, |a, b| a.0[axis].total_cmp(&b.0[axis]));
-    let split = entries[mid].0[axis];
+    let (mid, split) = split_near_median(entries, axis);
     let (below, above) = entries.split_at_mut(mid);
     let (left, right) = if n >= PARALLEL_BUILD {
         rayon::join(|| build(below, offset), || build(above, offset + mid))
@@ -228,6 +334,44 @@ fn build(entries: &mut [([f32; 3], u32)], offset: usize) -> Vec<Node> {
         }));
     }
     nodes
+}
+
+/// Entries sampled to choose a split value.
+const SPLIT_SAMPLES: usize = 63;
+/// Smallest share of a node's entries either child gets: each level keeps at most 60 % (plus one), so a tree
+/// of `u32::MAX` points is at most 37 splits deep (log base 5/3 of its count over [`LEAF`]).
+const MIN_SHARE: f32 = 0.4;
+/// Nodes this small take the exact median (a sample would be most of them).
+const EXACT_BELOW: usize = 1024;
+
+/// Reorders `entries` along `axis` into those below a split value and those at or above it, and returns where
+/// the second part starts and the split. The split is the median of [`SPLIT_SAMPLES`] entries spread through them,
+/// and the entries are partitioned in one branch-free pass (a third of the time the exact median's selection
+/// took on PandaSet sweeps); where that leaves either part with under [`MIN_SHARE`] of the entries (few distinct
+/// values, or an unlucky sample), the exact median's selection is used instead, so the depth stays bounded.
+fn split_near_median(entries: &mut [([f32; 3], u32)], axis: usize) -> (usize, f32) {
+    let n = entries.len();
+    if n < EXACT_BELOW {
+        let mid = n / 2;
+        entries.select_nth_unstable_by(mid, |a, b| a.0[axis].total_cmp(&b.0[axis]));
+        return (mid, entries[mid].0[axis]);
+    }
+    let mut sample: [f32; SPLIT_SAMPLES] = std::array::from_fn(|k| entries[k * n / SPLIT_SAMPLES].0[axis]);
+    sample.sort_unstable_by(f32::total_cmp);
+    let pivot = sample[SPLIT_SAMPLES / 2];
+    let mut below = 0;
+    for i in 0..n {
+        let is_below = entries[i].0[axis] < pivot;
+        entries.swap(below, i);
+        below += usize::from(is_below);
+    }
+    let least = (n as f32 * MIN_SHARE) as usize;
+    if below >= least && n - below >= least {
+        return (below, pivot);
+    }
+    let mid = n / 2;
+    entries.select_nth_unstable_by(mid, |a, b| a.0[axis].total_cmp(&b.0[axis]));
+    (mid, entries[mid].0[axis])
 }
 
 #[cfg(test)]
@@ -319,6 +463,76 @@ mod tests {
         let tree = KdTree::new(&[[0.0, 0.0, 10.0], [0.0, 3.0, 4.0]]);
         assert_eq!(tree.nearest_few::<3>(&[0.0, 0.0, 0.0]), [(1, 25.0), (0, 100.0), (0, f32::INFINITY)]);
         assert_eq!(tree.nearest_few::<2>(&[f32::NAN, 0.0, 0.0]), [(0, f32::INFINITY); 2]);
+    }
+
+    #[test]
+    fn nearest_or_few_is_the_nearest_alone_when_it_is_that_near_and_else_the_few_within_reach() {
+        let (points, queries) = scene(10, 30_000);
+        let tree = KdTree::new(&points);
+        let (alone, reach) = (0.01f32, 0.09f32);
+        let (mut near, mut few) = (0, 0);
+        for q in &queries {
+            let found: [(u32, f32); 3] = tree.nearest_or_few(q, alone, reach);
+            let mut all: Vec<f32> = points.iter().map(|p| sq_dist(p, q)).collect();
+            all.sort_by(f32::total_cmp);
+            if all[0] <= alone {
+                near += 1;
+                // The same point `nearest` names, alone.
+                assert_eq!(found[0], tree.nearest(q), "query {q:?}");
+                assert_eq!(&found[1..], &[(0, f32::INFINITY); 2], "query {q:?}");
+                continue;
+            }
+            few += usize::from(all[1] <= reach);
+            for (slot, &(i, d)) in found.iter().enumerate() {
+                if all[slot] <= reach {
+                    assert_eq!(d, all[slot], "slot {slot}, query {q:?}");
+                    assert_eq!(sq_dist(&points[i as usize], q), d, "the index names a point that near");
+                } else {
+                    assert_eq!((i, d), (0, f32::INFINITY), "beyond the reach: empty, slot {slot}, query {q:?}");
+                }
+            }
+        }
+        assert!(near > 50 && few > 50, "both cases met: {near} alone, {few} with more than one neighbour");
+    }
+
+    #[test]
+    fn points_that_are_not_finite_are_never_found() {
+        let points = vec![[f32::NAN, 0.0, 0.0], [1.0, 0.0, 0.0], [f32::INFINITY, 0.0, 0.0], [3.0, 0.0, 0.0]];
+        let tree = KdTree::new(&points);
+        assert_eq!(tree.nearest(&[0.0, 0.0, 0.0]), (1, 1.0));
+        assert_eq!(tree.nearest_few::<3>(&[0.0, 0.0, 0.0]), [(1, 1.0), (3, 9.0), (0, f32::INFINITY)]);
+    }
+
+    /// The deepest leaf's depth (splits above it).
+    fn depth(tree: &KdTree) -> usize {
+        let mut deepest = 0;
+        let mut stack = vec![(0u32, 0usize)];
+        while let Some((node, d)) = stack.pop() {
+            let n = tree.nodes[node as usize];
+            if n.axis == LEAF_AXIS {
+                assert!(n.b as usize <= LEAF, "a leaf holds at most LEAF points");
+                deepest = deepest.max(d);
+            } else {
+                stack.extend([(n.a, d + 1), (n.b, d + 1)]);
+            }
+        }
+        deepest
+    }
+
+    #[test]
+    fn sampled_splits_keep_the_tree_shallow_on_rings_walls_and_duplicates() {
+        // A sweep-like scene, the same with a third of it one repeated point, and a line of few distinct values.
+        let (mut points, _) = scene(11, 100_000);
+        let bound =
+            |n: usize| ((n as f64 / LEAF as f64).ln() / (1.0 / (1.0 - MIN_SHARE as f64)).ln()).ceil() as usize + 1;
+        assert!(depth(&KdTree::new(&points)) <= bound(points.len()));
+        points.extend(std::iter::repeat_n([5.0, 5.0, 5.0], 50_000));
+        assert!(depth(&KdTree::new(&points)) <= bound(points.len()));
+        let line: Vec<[f32; 3]> = (0..60_000).map(|i| [(i % 7) as f32, 0.0, 0.0]).collect();
+        let tree = KdTree::new(&line);
+        assert!(depth(&tree) <= bound(line.len()), "depth {}", depth(&tree));
+        assert_eq!(tree.nearest(&[2.2, 0.0, 0.0]).1, sq_dist(&[2.0, 0.0, 0.0], &[2.2, 0.0, 0.0]));
+        assert!(bound(u32::MAX as usize) < MAX_DEPTH, "the query stack holds the deepest possible tree");
     }
 
     #[test]

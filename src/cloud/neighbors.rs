@@ -94,6 +94,12 @@ impl NearestNeighbors {
         self.tree().nearest_few::<K>(query)
     }
 
+    /// The nearest point alone when it lies within squared distance `alone`, else the `K` nearest, all within
+    /// squared distance `reach`, in one search ([`KdTree::nearest_or_few`]).
+    pub fn nearest_or_few<const K: usize>(&self, query: &[f32; 3], alone: f32, reach: f32) -> [(u32, f32); K] {
+        self.tree().nearest_or_few::<K>(query, alone, reach)
+    }
+
     /// The `k` nearest points to every query (nearest first), in parallel. Panics unless `1 ≤ k ≤ len`.
     pub fn k_nearest(&self, queries: &[[f32; 3]], k: usize) -> KNearest {
         assert!(k >= 1 && k <= self.len, "k = {k} must lie in 1..={}", self.len);

@@ -23,7 +23,10 @@
 //! 0.0558 / 0.852 → 0.0555 / 0.855; `default.yaml` (rigid) PandaSet ×2 0.0762 / 0.907 → 0.0755 / 0.910,
 //! KITTI-360 ×2 0.0557 / 0.852 → 0.0554 / 0.855. Two neighbours gain three quarters of that, four or six no
 //! more than three; weights 1 / (d + 0.05) instead of the inverse square gain half; the softening 0.01–0.05 m is
-//! even. A 3-nearest query costs about twice a nearest-point one, so `realtime.yaml` keeps one neighbour.
+//! even. Every config in `config/` uses three. One search per point answers both cases
+//! ([`NearestNeighbors::nearest_or_few`]): on a PandaSet sweep pair (106k points, one thread) it costs 33 ms
+//! standing and 52 ms driving, against 38 and 76 ms for a nearest-point search followed by a 3-nearest one
+//! where needed, and 26 / 31 ms for the nearest point alone.
 
 use serde::{Deserialize, Serialize};
 
@@ -86,61 +89,54 @@ pub fn blend_towards(
     reach: BlendReach,
 ) -> Vec<[f32; 3]> {
     use rayon::prelude::*;
-    let queries: Vec<[f32; 3]> = near.par_iter().map(&to_other).collect();
-    let targets = match reach.neighbors.clamp(1, MAX_NEIGHBORS) {
-        1 => surface_targets::<1>(other_tree, other, &queries, reach.radius),
-        2 => surface_targets::<2>(other_tree, other, &queries, reach.radius),
-        3 => surface_targets::<3>(other_tree, other, &queries, reach.radius),
-        _ => surface_targets::<4>(other_tree, other, &queries, reach.radius),
+    let target = |q: &[f32; 3]| match reach.neighbors.clamp(1, MAX_NEIGHBORS) {
+        1 => surface_target::<1>(other_tree, other, q, reach.radius),
+        2 => surface_target::<2>(other_tree, other, q, reach.radius),
+        3 => surface_target::<3>(other_tree, other, q, reach.radius),
+        _ => surface_target::<4>(other_tree, other, q, reach.radius),
     };
     near.par_iter()
-        .zip(targets.par_iter())
-        .map(|(p, target)| match target {
+        .with_min_len(1024)
+        .map(|p| match target(&to_other(p)) {
             None => *p,
             Some(t) => {
-                let b = from_other(t);
+                let b = from_other(&t);
                 [p[0] + weight * (b[0] - p[0]), p[1] + weight * (b[1] - p[1]), p[2] + weight * (b[2] - p[2])]
             }
         })
         .collect()
 }
 
-/// For every query (in the other sweep's frame), where it moves towards: its nearest point of `other` when that
-/// is within [`SAME_SAMPLE`], else the inverse-square-weighted mean of those of its `K` nearest within `radius`;
-/// `None` when the nearest is farther than `radius`. Many queries stop at the first, cheap search (PandaSet: 72–83 %
-/// while the ego car stands, about a third once it drives).
-fn surface_targets<const K: usize>(
+/// Where a query (in the other sweep's frame) moves towards: its nearest point of `other` when that is within
+/// [`SAME_SAMPLE`], else the inverse-square-weighted mean of those of its `K` nearest within `radius`; `None` when
+/// the nearest is farther than `radius`. One search: it stops at the nearest point once it has met one within
+/// [`SAME_SAMPLE`] (PandaSet: 72–83 % of the queries while the ego car stands, about a third once it drives), and
+/// never looks beyond the radius.
+fn surface_target<const K: usize>(
     tree: &NearestNeighbors,
     other: &[[f32; 3]],
-    queries: &[[f32; 3]],
+    q: &[f32; 3],
     radius: f32,
-) -> Vec<Option<[f32; 3]>> {
-    use rayon::prelude::*;
+) -> Option<[f32; 3]> {
     let (r2, same2, soft2) = (radius * radius, SAME_SAMPLE * SAME_SAMPLE, SOFTENING * SOFTENING);
-    let nearest = tree.nearest(queries);
-    queries
-        .par_iter()
-        .zip(nearest.index.par_iter().zip(&nearest.sq_dist))
-        .with_min_len(1024)
-        .map(|(q, (&i, &d2))| {
-            if d2 > r2 || d2.is_nan() {
-                return None;
-            }
-            if K == 1 || d2 <= same2 {
-                return Some(other[i as usize]);
-            }
-            let (mut sum, mut total) = ([0.0f32; 3], 0.0f32);
-            // Only neighbours within the radius are the same surface (the nearest one is); slots at +∞ (a sweep
-            // of fewer than K points) are beyond it too.
-            for &(j, d2) in tree.nearest_few::<K>(q).iter().filter(|f| f.1 <= r2) {
-                let w = 1.0 / (d2 + soft2);
-                let o = &other[j as usize];
-                sum = [sum[0] + w * o[0], sum[1] + w * o[1], sum[2] + w * o[2]];
-                total += w;
-            }
-            Some(sum.map(|v| v / total))
-        })
-        .collect()
+    let found = tree.nearest_or_few::<K>(q, same2, r2);
+    let (i, d2) = found[0];
+    if d2 > r2 || d2.is_nan() {
+        return None;
+    }
+    if K == 1 || d2 <= same2 {
+        return Some(other[i as usize]);
+    }
+    let (mut sum, mut total) = ([0.0f32; 3], 0.0f32);
+    // Only neighbours within the radius are the same surface (the nearest one is); the search leaves the slots
+    // beyond it empty, at +∞.
+    for &(j, d2) in found.iter().filter(|f| f.1 <= r2) {
+        let w = 1.0 / (d2 + soft2);
+        let o = &other[j as usize];
+        sum = [sum[0] + w * o[0], sum[1] + w * o[1], sum[2] + w * o[2]];
+        total += w;
+    }
+    Some(sum.map(|v| v / total))
 }
 
 /// [`blend_towards`] for an `other` sweep kept in its own sensor frame, with `other_tree` built from it as it is:

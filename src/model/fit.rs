@@ -288,7 +288,9 @@ fn objects_between(
         return slot;
     }
     let other_to_near = poses[nearer].inverse() * poses[other];
-    let other_points: Vec<[f32; 3]> = sweeps[other].xyz.iter().map(|p| transform_point(&other_to_near, p)).collect();
+    use rayon::prelude::*;
+    let other_points: Vec<[f32; 3]> =
+        sweeps[other].xyz.par_iter().map(|p| transform_point(&other_to_near, p)).collect();
     cache.push(((nearer, other), moved_objects(&sweeps[nearer].xyz, &other_points, config)));
     cache.len() - 1
 }
