@@ -112,7 +112,8 @@
           # The blend moves a point towards the weighted mean of its 3 nearest points of the other sweep (as
           # default.yaml, quality.yaml): PandaSet ×2 CD 0.0691 / F 0.921 against 0.0696 / 0.918 with the nearest
           # alone (1); one k-d tree search per point that stops at the nearest when it is within 3 cm keeps it
-          # within the real-time window (bench: 0 of 37 windows skipped at 10 Hz).
+          # within the real-time window (bench: 0 of 37 windows skipped at 10 Hz in 4 of 5 runs, 1 in the
+          # slowest).
           blend_neighbors: 3
           # The nearer sweep warped to t and blended towards the other sweep of the interval as registered
           # (ego-motion first: through that sweep's own k-d tree, no second prediction). Replay PandaSet ×2:

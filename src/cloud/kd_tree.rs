@@ -30,7 +30,7 @@ pub const PARALLEL_BUILD: usize = 16_384;
 /// Deepest possible tree: every split leaves each side at least [`MIN_SHARE`] of its points, and indices are `u32`.
 const MAX_DEPTH: usize = 40;
 
-/// A node: `axis < 3` splits at `split` into children `a` (below) and `b` (at or above); `axis == LEAF_AXIS` is
+/// A node: `axis < 3` splits at `split` into children `a` (at or below) and `b` (at or above); `axis == LEAF_AXIS` is
 /// a leaf: block `a` of the tree's blocks, holding `b` points.
 #[derive(Debug, Clone, Copy)]
 struct Node {
@@ -122,11 +122,16 @@ fn insert<const K: usize>(found: &mut [(usize, f32); K], at: usize, d: f32) {
 }
 
 impl KdTree {
-    /// The tree of `points` (at least one; all finite, at most `u32::MAX`).
+    /// The tree of `points` (at least one, at most `u32::MAX`; a point that is not finite is never found by
+    /// [`KdTree::nearest`] or [`KdTree::nearest_or_few`], and only fills a row of [`KdTree::k_nearest_into`] that
+    /// the finite points cannot).
     pub fn new(points: &[[f32; 3]]) -> Self {
         assert!(!points.is_empty() && points.len() <= u32::MAX as usize, "a k-d tree needs 1..=u32::MAX points");
-        // The points move with their indices while the tree is built: the partitions read no other memory.
-        let mut entries: Vec<([f32; 3], u32)> = points.iter().zip(0..).map(|(&p, i)| (p, i)).collect();
+        // The points move with their indices while the tree is built: the partitions read no other memory. A
+        // point that is not finite goes in at +∞, never near a query: a NaN coordinate would make a split value
+        // NaN (and hide the points below it from every query) or a distance NaN (which `smallest` passes on).
+        let mut entries: Vec<([f32; 3], u32)> =
+            points.iter().zip(0..).map(|(&p, i)| (if finite(&p) { p } else { [f32::INFINITY; 3] }, i)).collect();
         let mut nodes = build(&mut entries, 0);
         let leaves = nodes.iter().filter(|n| n.axis == LEAF_AXIS).count();
         let (mut blocks, mut index) = (Vec::with_capacity(leaves), Vec::with_capacity(leaves * LEAF));
@@ -134,8 +139,6 @@ impl KdTree {
             let run = &entries[node.a as usize..node.b as usize];
             let (mut block, mut ids) = (Block::EMPTY, [0u32; LEAF]);
             for (l, &(p, i)) in run.iter().enumerate() {
-                // A point that is not finite is never near (nor a distance `NaN`, which `smallest` would pass on).
-                let p = if finite(&p) { p } else { [f32::INFINITY; 3] };
                 (block.x[l], block.y[l], block.z[l], ids[l]) = (p[0], p[1], p[2], i);
             }
             *node = Node { a: blocks.len() as u32, b: run.len() as u32, ..*node };
@@ -174,7 +177,7 @@ impl KdTree {
 
     /// The `K` nearest points to `query`, nearest first, as (index, squared distance), for a small `K` known at
     /// compile time: the candidates live in a fixed array, not a growing row (at `K` = 3 on PandaSet sweeps about
-    /// 0.65 µs a query against 0.9 µs through [`KdTree::k_nearest_into`], and 0.35 µs for the nearest alone).
+    /// 0.6 µs a query, and 0.25–0.3 µs for the nearest alone).
     /// Of equally near points, the first the search meets. Slots beyond the tree's size, and every slot of a query
     /// that is not finite, are (0, +∞).
     pub fn nearest_few<const K: usize>(&self, query: &[f32; 3]) -> [(u32, f32); K] {
@@ -185,7 +188,8 @@ impl KdTree {
     /// when that lies within squared distance `alone`: then slot 0 is the nearest point (as [`KdTree::nearest`]
     /// finds it) and the other slots are (0, +∞). Slots beyond `reach` are (0, +∞) too. The search prunes by the
     /// `K`-th nearest so far until it has met a point within `alone`, then by the nearest: never farther than
-    /// either answer needs, and without a second search for the queries that need all `K`.
+    /// either answer needs, and without a second search for the queries that need all `K`. Meant for
+    /// `alone ≤ reach`: a nearest point between `reach` and `alone` comes back empty, as beyond the reach.
     pub fn nearest_or_few<const K: usize>(&self, query: &[f32; 3], alone: f32, reach: f32) -> [(u32, f32); K] {
         const EMPTY: (u32, f32) = (0, f32::INFINITY);
         let mut found = [(0usize, f32::INFINITY); K];
@@ -493,6 +497,12 @@ mod tests {
             }
         }
         assert!(near > 50 && few > 50, "both cases met: {near} alone, {few} with more than one neighbour");
+        // One slot: the nearest within the reach, whatever `alone` says.
+        for q in queries.iter().take(500) {
+            let (i, d) = tree.nearest(q);
+            let one: [(u32, f32); 1] = tree.nearest_or_few(q, alone, reach);
+            assert_eq!(one[0], if d <= reach { (i, d) } else { (0, f32::INFINITY) }, "query {q:?}");
+        }
     }
 
     #[test]
@@ -501,6 +511,16 @@ mod tests {
         let tree = KdTree::new(&points);
         assert_eq!(tree.nearest(&[0.0, 0.0, 0.0]), (1, 1.0));
         assert_eq!(tree.nearest_few::<3>(&[0.0, 0.0, 0.0]), [(1, 1.0), (3, 9.0), (0, f32::INFINITY)]);
+        // Across many leaves: were the NaN points split on, the median would be NaN and the finite points below
+        // it lost to every query.
+        let mut points: Vec<[f32; 3]> = (0..400).map(|i| [i as f32, 0.0, 0.0]).collect();
+        points.extend(std::iter::repeat_n([f32::NAN, 0.0, 0.0], 600));
+        points.extend(std::iter::repeat_n([f32::NEG_INFINITY, 1.0, 0.0], 300));
+        let tree = KdTree::new(&points);
+        for x in [0.0f32, 5.0, 250.0, 398.0] {
+            assert_eq!(tree.nearest(&[x, 0.0, 0.0]), (x as u32, 0.0), "query at {x}");
+            assert_eq!(tree.nearest_few::<2>(&[x + 0.5, 0.0, 0.0]).map(|f| f.1), [0.25, 0.25], "query at {x} + 0.5");
+        }
     }
 
     /// The deepest leaf's depth (splits above it).

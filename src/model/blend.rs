@@ -23,7 +23,9 @@
 //! 0.0558 / 0.852 → 0.0555 / 0.855; `default.yaml` (rigid) PandaSet ×2 0.0762 / 0.907 → 0.0755 / 0.910,
 //! KITTI-360 ×2 0.0557 / 0.852 → 0.0554 / 0.855. Two neighbours gain three quarters of that, four or six no
 //! more than three; weights 1 / (d + 0.05) instead of the inverse square gain half; the softening 0.01–0.05 m is
-//! even. Every config in `config/` uses three. One search per point answers both cases
+//! even. Each config's own model uses three (`default.yaml`'s rigid, `realtime.yaml`'s and `quality.yaml`'s
+//! NeuroGauss); the code default stays 1, as the paper-protocol tables were measured. One search per point answers
+//! both cases
 //! ([`NearestNeighbors::nearest_or_few`]): on a PandaSet sweep pair (106k points, one thread) it costs 33 ms
 //! standing and 52 ms driving, against 38 and 76 ms for a nearest-point search followed by a 3-nearest one
 //! where needed, and 26 / 31 ms for the nearest point alone.
@@ -35,8 +37,8 @@ use crate::cloud::NearestNeighbors;
 /// Softening (m) of the inverse-square weights: neighbours nearer than this weigh about the same.
 pub const SOFTENING: f32 = 0.05;
 /// A nearest neighbour this close (m; the sensors' range noise is 2–3 cm) is the same sample of the surface: the
-/// point moves towards it alone, and the dearer search for more neighbours is skipped (replay PandaSet ×2: the
-/// same F and CD as searching every point, 0.03 m; 0.06 m: F −0.0002; 0.1 m: −0.001).
+/// point moves towards it alone, and the search ends at the nearest point (replay PandaSet ×2: the same F and CD
+/// as searching the neighbours of every point, 0.03 m; 0.06 m: F −0.0002; 0.1 m: −0.001).
 pub const SAME_SAMPLE: f32 = 0.03;
 /// Most neighbours a blended point may move towards (`blend_towards` has one arm per count).
 pub const MAX_NEIGHBORS: usize = 4;
@@ -202,6 +204,21 @@ mod tests {
         let lone = NearestNeighbors::new(&other[..1]);
         let out = blend_towards(&near, &lone, &other[..1], same, same, 0.5, BlendReach { neighbors: 4, ..reach });
         assert!((out[0][0] - 0.05).abs() < 1e-6 && (out[0][1] - 0.5).abs() < 1e-6, "{:?}", out[0]);
+    }
+
+    #[test]
+    fn a_neighbour_within_the_same_sample_distance_is_taken_alone() {
+        // The nearest point 2 cm away (under SAME_SAMPLE) and two more 0.2 m away: with three neighbours the point
+        // still moves towards the nearest alone; 4 cm away, towards the weighted mean of all three.
+        for (gap, alone) in [(0.02f32, true), (0.04, false)] {
+            let other = vec![[gap, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, -0.2, 0.0]];
+            let tree = NearestNeighbors::new(&other);
+            let near = [[0.0f32, 0.0, 0.0]];
+            let out = blend_towards(&near, &tree, &other, same, same, 0.5, BlendReach { radius: 2.0, neighbors: 3 });
+            let (w0, w1) = (1.0 / (gap * gap + 0.0025), 1.0 / (0.04 + 0.0025));
+            let x = if alone { gap } else { w0 * gap / (w0 + 2.0 * w1) };
+            assert!((out[0][0] - 0.5 * x).abs() < 1e-7 && out[0][1].abs() < 1e-7, "gap {gap}: {:?}", out[0]);
+        }
     }
 
     #[test]
