@@ -88,12 +88,6 @@ impl NearestNeighbors {
         Nearest { index, sq_dist }
     }
 
-    /// The `K` nearest points to `query` (nearest first, a small `K` fixed at compile time); slots beyond the
-    /// set's size are (0, +∞) ([`KdTree::nearest_few`]).
-    pub fn nearest_few<const K: usize>(&self, query: &[f32; 3]) -> [(u32, f32); K] {
-        self.tree().nearest_few::<K>(query)
-    }
-
     /// The nearest point alone when it lies within squared distance `alone`, else the `K` nearest, all within
     /// squared distance `reach`, in one search ([`KdTree::nearest_or_few`]).
     pub fn nearest_or_few<const K: usize>(&self, query: &[f32; 3], alone: f32, reach: f32) -> [(u32, f32); K] {

@@ -8,8 +8,8 @@
 //! 1 / (d² + [`SOFTENING`]²)): one neighbour snaps the point towards a single sample of the other scan pattern,
 //! three interpolate between the samples around it, so the blended point lies on the other sweep's surface
 //! rather than on one of its samples. A neighbour farther than `radius` is another object (something that
-//! appeared or was occluded) and takes no part; a point whose nearest neighbour is that far stays where it is. The output keeps the nearer sweep's
-//! points, order and attributes: a real sensor's scan pattern and count.
+//! appeared or was occluded) and takes no part; a point whose nearest neighbour is that far stays where it is.
+//! The output keeps the nearer sweep's points, order and attributes: a real sensor's scan pattern and count.
 //!
 //! The radius was measured with `tests/interpolation.rs` (PandaSet at 5 Hz, rigid ego-motion, midpoint sweeps
 //! against the withheld ones, mean Chamfer m² over 19 intervals; previous neighbour 0.0865, next 0.0976):
@@ -20,15 +20,14 @@
 //!
 //! The neighbours, on the replay protocol (`eval --protocol replay`, full resolution, CD m² / F@0.1 m), one → three:
 //! `realtime.yaml` PandaSet ×2 0.0696 / 0.918 → 0.0691 / 0.921, ×3 0.0899 / 0.905 → 0.0896 / 0.907, KITTI-360 ×2
-//! 0.0558 / 0.852 → 0.0555 / 0.855; `default.yaml` (rigid) PandaSet ×2 0.0762 / 0.907 → 0.0755 / 0.910,
+//! 0.0558 / 0.852 → 0.0555 / 0.854; `default.yaml` (rigid) PandaSet ×2 0.0762 / 0.907 → 0.0755 / 0.910,
 //! KITTI-360 ×2 0.0557 / 0.852 → 0.0554 / 0.855. Two neighbours gain three quarters of that, four or six no
 //! more than three; weights 1 / (d + 0.05) instead of the inverse square gain half; the softening 0.01–0.05 m is
 //! even. Each config's own model uses three (`default.yaml`'s rigid, `realtime.yaml`'s and `quality.yaml`'s
-//! NeuroGauss); the code default stays 1, as the paper-protocol tables were measured. One search per point answers
-//! both cases
-//! ([`NearestNeighbors::nearest_or_few`]): on a PandaSet sweep pair (106k points, one thread) it costs 33 ms
-//! standing and 52 ms driving, against 38 and 76 ms for a nearest-point search followed by a 3-nearest one
-//! where needed, and 26 / 31 ms for the nearest point alone.
+//! NeuroGauss); the code default stays 1, as the paper-protocol tables were measured. One search per point
+//! answers both cases ([`NearestNeighbors::nearest_or_few`]): on a PandaSet sweep pair (106k points, one thread)
+//! it costs 33 ms standing and 52 ms driving, against 38 and 76 ms for a nearest-point search followed by a
+//! 3-nearest one where needed, and 26 / 31 ms for the nearest point alone.
 
 use serde::{Deserialize, Serialize};
 
@@ -122,8 +121,9 @@ fn surface_target<const K: usize>(
 ) -> Option<[f32; 3]> {
     let (r2, same2, soft2) = (radius * radius, SAME_SAMPLE * SAME_SAMPLE, SOFTENING * SOFTENING);
     let found = tree.nearest_or_few::<K>(q, same2, r2);
+    // Slot 0 is empty (at +∞) when the nearest point lies beyond the radius.
     let (i, d2) = found[0];
-    if d2 > r2 || d2.is_nan() {
+    if d2 > r2 {
         return None;
     }
     if K == 1 || d2 <= same2 {
