@@ -183,6 +183,15 @@
               max_shift: 5.0
               # Keep a shift when it brings the object's mean squared distance to this share.
               accept_ratio: 0.6
+              # Keep a shift only when the sweep on the nearer one's far side has the object where constant
+              # velocity puts it (a parked car whose ring samples changed is not moved). Replay PandaSet ×2: CD /
+              # F / above ground 0.0691 / 0.921 / 0.0669 → 0.0690 / 0.923 / 0.0668.
+              confirm: true
+              # Around the candidates that found no shift, register the other sweep's objects back and take
+              # their shift reversed (a car that shows only its side in the other sweep). Replay PandaSet ×2
+              # 0.0690 / 0.923 / 0.0668 → 0.0667 / 0.928 / 0.0633, ×3 0.0896 / 0.907 → 0.0872 / 0.911;
+              # KITTI-360 and Ouster unchanged.
+              both_ways: true
             render:
               # Scan-pattern rendering of the far field, first (src/model/render.rs, render_far): each point moved to
               # at least min_range (m) from the sensor is replaced by where its own ray (its direction in its own frame)

@@ -55,7 +55,7 @@ use super::flow::FlowNetwork;
 use super::ground_rays::{recast_ground, GroundRaysConfig};
 use super::losses::{LossConfig, WindowLosses};
 use super::moving_points::{MovingPointsConfig, MovingPointsTest};
-use super::object_motion::{moved_objects, MovedObject, ObjectMotionConfig};
+use super::object_motion::{moved_objects, Beyond, MovedObject, ObjectMotionConfig};
 use super::output::moved_sweep;
 use super::render::{render_far, RenderConfig};
 use super::shared_flow::shared_flow;
@@ -281,17 +281,27 @@ fn objects_between(
     cache: &mut Vec<((usize, usize), Vec<MovedObject>)>,
     sweeps: &[Cloud],
     poses: &[Isometry3<f64>; 4],
+    frame_times: &[f64; 4],
     (nearer, other): (usize, usize),
     config: &ObjectMotionConfig,
 ) -> usize {
     if let Some(slot) = cache.iter().position(|(pair, _)| *pair == (nearer, other)) {
         return slot;
     }
-    let other_to_near = poses[nearer].inverse() * poses[other];
     use rayon::prelude::*;
-    let other_points: Vec<[f32; 3]> =
-        sweeps[other].xyz.par_iter().map(|p| transform_point(&other_to_near, p)).collect();
-    cache.push(((nearer, other), moved_objects(&sweeps[nearer].xyz, &other_points, config)));
+    let in_nearer_frame = |sweep: usize| -> Vec<[f32; 3]> {
+        let to_near = poses[nearer].inverse() * poses[sweep];
+        sweeps[sweep].xyz.par_iter().map(|p| transform_point(&to_near, p)).collect()
+    };
+    let other_points = in_nearer_frame(other);
+    // The sweep on the nearer one's far side, when the window has one, confirms the shifts.
+    let beyond = (2 * nearer).checked_sub(other).filter(|&b| b < sweeps.len() && config.confirm);
+    let beyond_points = beyond.map(in_nearer_frame);
+    let beyond = beyond.zip(beyond_points.as_deref()).map(|(b, points)| Beyond {
+        points,
+        time_ratio: ((frame_times[nearer] - frame_times[b]) / (frame_times[other] - frame_times[nearer])) as f32,
+    });
+    cache.push(((nearer, other), moved_objects(&sweeps[nearer].xyz, &other_points, beyond, config)));
     cache.len() - 1
 }
 
@@ -537,7 +547,11 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                             }
                             xyz
                         },
-                        || objects.enabled.then(|| objects_between(found, sweeps, poses, (nearer, other), objects)),
+                        || {
+                            objects
+                                .enabled
+                                .then(|| objects_between(found, sweeps, poses, &frame_times, (nearer, other), objects))
+                        },
                     );
                     xyz = blended;
                     // Last, the objects that moved, each by its share of its own shift.

@@ -6,10 +6,10 @@
 //!    lowest point of their 1 m ground cell's 3 × 3 block are grouped into objects: voxels of
 //!    [`ObjectMotionConfig::voxel`] that touch (26-connected). Groups wider than
 //!    [`ObjectMotionConfig::max_extent`] are structure (walls, hedges), not objects.
-//! 2. An object is a candidate when one of its voxels (its first point) lies farther than
-//!    [`ObjectMotionConfig::changed`] (or [`RANGE_SHARE`] of its range: the far field's rings are sparse) from the
-//!    other sweep's points above the ground (the ground grid is the two sweeps' together); at most
-//!    [`MAX_CANDIDATES`] per sweep pair, those with the most changed voxels.
+//! 2. An object is a candidate when at least [`MIN_CHANGED_VOXELS`] of its voxels (their first points) lie
+//!    farther than [`ObjectMotionConfig::changed`] (or [`RANGE_SHARE`] of their range: the far field's rings are
+//!    sparse) from the other sweep's points above the ground (the ground grid is the two sweeps' together); at
+//!    most [`MAX_CANDIDATES`] per sweep pair, those with the most changed voxels.
 //! 3. A candidate is registered onto the other sweep's points above the ground: a horizontal shift, point to plane
 //!    on the steep surfaces' horizontal normals, over a shrinking correspondence radius ([`RADII`]; once a step is
 //!    shorter than [`SETTLED`], the rest of that radius's iterations are skipped). Point to point would not do: a
@@ -19,7 +19,16 @@
 //!    [`ObjectMotionConfig::max_shift`], and brings the object's mean squared distance to the other sweep
 //!    (truncated at the last radius) to at most [`ObjectMotionConfig::accept_ratio`] of what it was. A parked
 //!    car or a pole whose ring pattern changed finds no shift that does; a car that drove on does.
-//! 5. The object's points move by the other sweep's time share of the shift: constant velocity across the
+//! 5. Both ways (`both_ways`): point to plane onto the other sweep's surfaces is not symmetric. A car passing
+//!    beside the sensor that shows only its side in the other sweep fixes no shift there, while its front, seen
+//!    in the nearer one, fixes the way back. So around the candidates that found no shift ([`REVERSE_REACH`]),
+//!    the other sweep's objects are registered onto the nearer one's points; a failed candidate that such an
+//!    object lands on ([`OVERLAP_SHARE`]) takes that shift reversed, if it passes step 4's test.
+//! 6. Confirmed (`confirm`, given the sweep on the nearer one's far side, [`Beyond`]): at constant velocity the
+//!    object lay a time share of its shift back when that sweep was taken; a shift is kept only when the
+//!    object, moved back so, lies closer to that sweep's points above the ground than where it is. A parked car
+//!    whose samples changed between two sweeps registers to some shift, but it lies on the third where it stood.
+//! 7. The object's points move by the other sweep's time share of the shift: constant velocity across the
 //!    interval, as the blend assumes for every other point.
 //!
 //! This is how the learned models' residual is represented for moving objects (`fit.ego_motion.objects`): fitted
@@ -47,6 +56,10 @@ pub const MAX_RANGE: f32 = 60.0;
 pub const RANGE_SHARE: f32 = 0.02;
 /// Most objects registered per sweep pair (those with the most changed voxels; PandaSet has 15–25).
 pub const MAX_CANDIDATES: usize = 64;
+/// Fewest changed voxels that make an object a candidate: one or two are mostly a parked car's or a tree's ring
+/// samples falling differently (on the replay at 1 and 2 the scores were the same, and the registrations cost
+/// ~16 ms of CPU in a 200 ms window).
+pub const MIN_CHANGED_VOXELS: usize = 3;
 /// Fewest points of an object worth registering.
 pub const MIN_OBJECT_POINTS: usize = 20;
 /// Points of an object used to register it (an even stride through them).
@@ -75,6 +88,10 @@ pub struct ObjectMotionConfig {
     pub max_shift: f32,
     /// A shift is kept when the object's mean squared distance to the other sweep falls to this share.
     pub accept_ratio: f32,
+    /// Keep a shift only when the sweep on the nearer one's far side confirms it (see [`Beyond`]).
+    pub confirm: bool,
+    /// Register the other sweep's objects back as well, for the objects that found no shift (see `reversed`).
+    pub both_ways: bool,
 }
 
 impl Default for ObjectMotionConfig {
@@ -87,6 +104,8 @@ impl Default for ObjectMotionConfig {
             min_shift: 0.1,
             max_shift: 5.0,
             accept_ratio: 0.6,
+            confirm: true,
+            both_ways: true,
         }
     }
 }
@@ -121,28 +140,88 @@ pub struct MovedObject {
 }
 
 /// The other sweep's points above the ground, with their k-d tree.
-struct Surface<'a> {
-    points: &'a [[f32; 3]],
+struct Surface {
+    points: Vec<[f32; 3]>,
     tree: NearestNeighbors,
 }
 
-/// The objects of `near` that moved on the way to `other` (both in one frame: the static world on itself).
-pub fn moved_objects(near: &[[f32; 3]], other: &[[f32; 3]], config: &ObjectMotionConfig) -> Vec<MovedObject> {
+impl Surface {
+    /// The points `indices` of `xyz`.
+    fn of(xyz: &[[f32; 3]], indices: &[u32]) -> Self {
+        let points: Vec<[f32; 3]> = indices.iter().map(|&i| xyz[i as usize]).collect();
+        Self { tree: NearestNeighbors::new(&points), points }
+    }
+}
+
+/// The sweep on the far side of the nearer one from the other (in the same frame), which confirms or refutes a
+/// shift: at constant velocity the object lay at `−time_ratio ×` its shift when this sweep was taken
+/// (`time_ratio`: the time from it to the nearer sweep over the time from the nearer sweep to the other). A shift
+/// is kept only when the object, moved back by that much, lies closer to this sweep's points above the ground
+/// than where it is: a parked car whose ring samples changed between two sweeps registers to some shift, but it
+/// lies on the third sweep where it stands.
+#[derive(Debug, Clone, Copy)]
+pub struct Beyond<'a> {
+    pub points: &'a [[f32; 3]],
+    pub time_ratio: f32,
+}
+
+/// The objects of `near` that moved on the way to `other` (both in one frame: the static world on itself),
+/// found both ways when `config.both_ways` is set, and confirmed by `beyond` when it is given and
+/// `config.confirm` is set.
+pub fn moved_objects(
+    near: &[[f32; 3]],
+    other: &[[f32; 3]],
+    beyond: Option<Beyond>,
+    config: &ObjectMotionConfig,
+) -> Vec<MovedObject> {
     let ground = GroundGrid::of(&[near, other]);
     let above = |p: &[f32; 3]| {
         let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
         (MIN_RANGE..=MAX_RANGE).contains(&r) && p[2].abs() <= MAX_RANGE && !ground.is_ground(p)
     };
-    let near_above: Vec<u32> = (0..near.len() as u32).into_par_iter().filter(|&i| above(&near[i as usize])).collect();
-    let other_above: Vec<[f32; 3]> = other.par_iter().copied().filter(|p| above(p)).collect();
-    if near_above.is_empty() || other_above.is_empty() {
+    let near_above = indices_where(near, &above);
+    let other_surface = Surface::of(other, &indices_where(other, &above));
+    if near_above.is_empty() || other_surface.points.is_empty() {
         return Vec::new();
     }
-    let other = &Surface { points: &other_above, tree: NearestNeighbors::new(&other_above) };
-    let objects = group(near, &near_above, config);
+    let forward = registered(near, &near_above, &other_surface, config);
+    let mut moved = forward.moved;
+    if config.both_ways && !forward.failed.is_empty() {
+        // Only around the objects that found no shift: the other sweep's objects there, registered back.
+        let region = Region::around(near, &forward.failed, REVERSE_REACH);
+        let inside = |p: &[f32; 3]| region.contains(p) && above(p);
+        let near_surface = Surface::of(near, &indices_where(near, &inside));
+        let backward = registered(other, &indices_where(other, &inside), &near_surface, config);
+        moved.extend(reversed(near, &forward.failed, other, &backward.moved, &other_surface, config));
+    }
+    match beyond.filter(|_| config.confirm && !moved.is_empty()) {
+        Some(beyond) => confirmed(near, moved, beyond, &above, config),
+        None => moved,
+    }
+}
+
+/// The indices of the points of `xyz` for which `keep` holds.
+fn indices_where(xyz: &[[f32; 3]], keep: &(impl Fn(&[f32; 3]) -> bool + Sync)) -> Vec<u32> {
+    (0..xyz.len() as u32).into_par_iter().filter(|&i| keep(&xyz[i as usize])).collect()
+}
+
+/// One direction's registrations: the objects that moved onto the other sweep, and the candidates that found
+/// no shift.
+struct Registered {
+    moved: Vec<MovedObject>,
+    failed: Vec<Vec<u32>>,
+}
+
+/// Groups the points `indices` of `near` (above the ground) into objects and registers those that changed onto
+/// the other sweep's `surface`.
+fn registered(near: &[[f32; 3]], indices: &[u32], surface: &Surface, config: &ObjectMotionConfig) -> Registered {
+    if indices.is_empty() || surface.points.is_empty() {
+        return Registered { moved: Vec::new(), failed: Vec::new() };
+    }
+    let objects = group(near, indices, config);
     // A voxel of an object changed when its first point is far from the other sweep.
     let firsts: Vec<[f32; 3]> = objects.iter().flat_map(|o| o.voxel_firsts.iter().map(|&i| near[i as usize])).collect();
-    let nearest = other.tree.nearest(&firsts);
+    let nearest = surface.tree.nearest(&firsts);
     let changed: Vec<bool> = nearest
         .sq_dist
         .iter()
@@ -153,11 +232,11 @@ pub fn moved_objects(near: &[[f32; 3]], other: &[[f32; 3]], config: &ObjectMotio
         })
         .collect();
     let mut offset = 0;
-    let mut candidates: Vec<(usize, &Object)> = Vec::new();
-    for object in &objects {
+    let mut candidates: Vec<(usize, Object)> = Vec::new();
+    for object in objects {
         let voxels = object.voxel_firsts.len();
         let count = changed[offset..offset + voxels].iter().filter(|&&c| c).count();
-        if count > 0 {
+        if count >= MIN_CHANGED_VOXELS {
             candidates.push((count, object));
         }
         offset += voxels;
@@ -165,13 +244,170 @@ pub fn moved_objects(near: &[[f32; 3]], other: &[[f32; 3]], config: &ObjectMotio
     // Bounded work per sweep pair: the objects with the most changed voxels first.
     candidates.sort_by_key(|&(count, _)| std::cmp::Reverse(count));
     candidates.truncate(MAX_CANDIDATES);
-    candidates
+    let shifts: Vec<Option<[f32; 3]>> =
+        candidates.par_iter().map(|(_, object)| register(near, &object.points, surface, config)).collect();
+    let (mut moved, mut failed) = (Vec::new(), Vec::new());
+    for ((_, object), shift) in candidates.into_iter().zip(shifts) {
+        match shift {
+            Some(shift) => moved.push(MovedObject { points: object.points, shift }),
+            None => failed.push(object.points),
+        }
+    }
+    Registered { moved, failed }
+}
+
+/// How far (m) around an object that found no shift the other sweep's objects are registered back: the widest
+/// registration radius and a half metre more.
+pub const REVERSE_REACH: f32 = 3.0;
+
+/// Share of a failed object's sample that must lie within [`OVERLAP_RADIUS`] of an object of the other sweep,
+/// moved by its own shift, for that shift (reversed) to be tried.
+pub const OVERLAP_SHARE: f32 = 0.5;
+/// See [`OVERLAP_SHARE`] (m).
+pub const OVERLAP_RADIUS: f32 = 0.5;
+
+/// The objects of `near` that found no shift onto `other` (`failed`) but lie where an object of `other`
+/// (`back`) lands when it is registered the other way: they take its shift reversed, when that passes the same
+/// test as their own would ([`accepted`]). Registration is point to plane on the target's steep surfaces, so it
+/// is not symmetric: a car passing beside the sensor that shows only its side in `other` fixes no shift along
+/// itself there, while its end, seen in `near`, fixes the way back.
+fn reversed(
+    near: &[[f32; 3]],
+    failed: &[Vec<u32>],
+    other: &[[f32; 3]],
+    back: &[MovedObject],
+    surface: &Surface,
+    config: &ObjectMotionConfig,
+) -> Vec<MovedObject> {
+    let landed: Vec<NearestNeighbors> = back
+        .iter()
+        .map(|object| {
+            let s = object.shift;
+            let points: Vec<[f32; 3]> = object
+                .points
+                .iter()
+                .map(|&i| other[i as usize])
+                .map(|p| [p[0] + s[0], p[1] + s[1], p[2] + s[2]])
+                .collect();
+            NearestNeighbors::new(&points)
+        })
+        .collect();
+    failed
         .par_iter()
-        .filter_map(|&(_, object)| {
-            let shift = register(near, &object.points, other, config)?;
-            Some(MovedObject { points: object.points.clone(), shift })
+        .filter_map(|points| {
+            let sample = sample_of(near, points);
+            let overlap = |tree: &NearestNeighbors| {
+                let found = tree.nearest(&sample);
+                let close = found.sq_dist.iter().filter(|&&d2| d2 <= OVERLAP_RADIUS * OVERLAP_RADIUS).count();
+                close as f32 / sample.len() as f32
+            };
+            let (best, share) =
+                landed.iter().enumerate().map(|(k, tree)| (k, overlap(tree))).max_by(|a, b| a.1.total_cmp(&b.1))?;
+            if share < OVERLAP_SHARE {
+                return None;
+            }
+            let s = back[best].shift;
+            let shift = [-s[0], -s[1], 0.0];
+            accepted(&sample, [shift[0], shift[1]], surface, config)
+                .then(|| MovedObject { points: points.clone(), shift })
         })
         .collect()
+}
+
+/// An even stride of at most [`SAMPLE_POINTS`] of `points` (indices into `xyz`).
+fn sample_of(xyz: &[[f32; 3]], points: &[u32]) -> Vec<[f32; 3]> {
+    let stride = points.len().div_ceil(SAMPLE_POINTS).max(1);
+    points.iter().step_by(stride).map(|&i| xyz[i as usize]).collect()
+}
+
+/// The sample's mean squared distance to `surface`, moved horizontally by `shift`, each term truncated at the
+/// last registration radius.
+fn truncated_cost(sample: &[[f32; 3]], shift: [f32; 2], surface: &Surface) -> f32 {
+    let last = *RADII.last().expect("radii");
+    let moved: Vec<[f32; 3]> = sample.iter().map(|p| [p[0] + shift[0], p[1] + shift[1], p[2]]).collect();
+    let found = surface.tree.nearest(&moved);
+    found.sq_dist.iter().map(|&d2| d2.min(last * last)).sum::<f32>() / sample.len().max(1) as f32
+}
+
+/// Whether `shift` is kept for an object with this sample: within `min_shift`..`max_shift`, and bringing its
+/// truncated cost to at most `accept_ratio` of what it is where it stands.
+fn accepted(sample: &[[f32; 3]], shift: [f32; 2], surface: &Surface, config: &ObjectMotionConfig) -> bool {
+    let length = shift[0].hypot(shift[1]);
+    length >= config.min_shift
+        && length <= config.max_shift
+        && truncated_cost(sample, shift, surface) <= config.accept_ratio * truncated_cost(sample, [0.0; 2], surface)
+}
+
+/// The objects of `moved` whose shift `beyond` confirms (see [`Beyond`]).
+fn confirmed(
+    near: &[[f32; 3]],
+    moved: Vec<MovedObject>,
+    beyond: Beyond,
+    above: &(impl Fn(&[f32; 3]) -> bool + Sync),
+    config: &ObjectMotionConfig,
+) -> Vec<MovedObject> {
+    // Only around the moved objects: as far back as the longest shift goes, and the cost's radius.
+    let last = *RADII.last().expect("radii");
+    let objects: Vec<Vec<u32>> = moved.iter().map(|o| o.points.clone()).collect();
+    let region = Region::around(near, &objects, beyond.time_ratio * config.max_shift + last);
+    let points: Vec<[f32; 3]> = beyond.points.par_iter().copied().filter(|p| region.contains(p) && above(p)).collect();
+    if points.is_empty() {
+        return Vec::new();
+    }
+    let tree = NearestNeighbors::new(&points);
+    let cost = |sample: &[[f32; 3]], back: [f32; 3]| -> f32 {
+        let moved: Vec<[f32; 3]> = sample.iter().map(|p| [p[0] - back[0], p[1] - back[1], p[2] - back[2]]).collect();
+        let found = tree.nearest(&moved);
+        found.sq_dist.iter().map(|&d2| d2.min(last * last)).sum::<f32>() / sample.len().max(1) as f32
+    };
+    moved
+        .into_par_iter()
+        .filter(|object| {
+            let sample = sample_of(near, &object.points);
+            let back = object.shift.map(|v| beyond.time_ratio * v);
+            cost(&sample, back) < cost(&sample, [0.0; 3])
+        })
+        .collect()
+}
+
+/// The ground grid's cells within some margin of some objects' horizontal bounding boxes.
+struct Region {
+    /// Row-major like the ground grid.
+    covered: Vec<bool>,
+}
+
+impl Region {
+    /// The cells within `margin` (m) of the bounding box of each object (indices into `xyz`).
+    fn around(xyz: &[[f32; 3]], objects: &[Vec<u32>], margin: f32) -> Self {
+        let side = (2 * GRID_HALF) as usize;
+        let mut covered = vec![false; side * side];
+        let clamp = |v: f32| {
+            (floor_to_i32((v / GROUND_CELL).clamp(-(GRID_HALF as f32), GRID_HALF as f32 - 1.0)) + GRID_HALF) as usize
+        };
+        for points in objects {
+            let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+            for &i in points {
+                let p = xyz[i as usize];
+                for k in 0..2 {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+            }
+            if lo[0] > hi[0] {
+                continue;
+            }
+            let (c0, c1) = (clamp(lo[0] - margin), clamp(hi[0] + margin));
+            let (r0, r1) = (clamp(lo[1] - margin), clamp(hi[1] + margin));
+            for row in r0..=r1 {
+                covered[row * side + c0..=row * side + c1].fill(true);
+            }
+        }
+        Self { covered }
+    }
+
+    fn contains(&self, p: &[f32; 3]) -> bool {
+        cell(p).is_some_and(|c| self.covered[c])
+    }
 }
 
 /// Cells from the sensor to the ground grid's edge.
@@ -321,18 +557,11 @@ pub const NORMAL_NEIGHBORS: usize = 8;
 /// point to plane, on the vertical surfaces' horizontal normals (a car's side fixes no shift along itself, and
 /// point to point would pull it back to where the side's samples were; the front and back fix that shift).
 fn register(xyz: &[[f32; 3]], points: &[u32], other: &Surface, config: &ObjectMotionConfig) -> Option<[f32; 3]> {
-    let stride = points.len().div_ceil(SAMPLE_POINTS);
-    let sample: Vec<[f32; 3]> = points.iter().step_by(stride).map(|&i| xyz[i as usize]).collect();
-    let last = *RADII.last().expect("radii");
+    let sample = sample_of(xyz, points);
     let shifted = |shift: [f32; 2]| -> Vec<[f32; 3]> {
         sample.iter().map(|p| [p[0] + shift[0], p[1] + shift[1], p[2]]).collect()
     };
-    let cost = |shift: [f32; 2]| -> f32 {
-        let found = other.tree.nearest(&shifted(shift));
-        found.sq_dist.iter().map(|&d2| d2.min(last * last)).sum::<f32>() / sample.len() as f32
-    };
     let mut normals: std::collections::HashMap<u32, Option<[f32; 2]>> = Default::default();
-    let before = cost([0.0, 0.0]);
     let mut shift = [0.0f32; 2];
     let mut step = 0;
     while step < RADII.len() {
@@ -377,10 +606,7 @@ fn register(xyz: &[[f32; 3]], points: &[u32], other: &Surface, config: &ObjectMo
             }
         }
     }
-    let length = (shift[0] * shift[0] + shift[1] * shift[1]).sqrt();
-    let after = cost(shift);
-    (length >= config.min_shift && length <= config.max_shift && after <= config.accept_ratio * before)
-        .then_some([shift[0], shift[1], 0.0])
+    accepted(&sample, shift, other, config).then_some([shift[0], shift[1], 0.0])
 }
 
 /// The horizontal unit normal of the surface at each point `other[j]` of `points`, from its nearest neighbours;
@@ -389,7 +615,7 @@ fn horizontal_normals(other: &Surface, points: &[u32]) -> Vec<Option<[f32; 2]>> 
     if points.is_empty() {
         return Vec::new();
     }
-    let (tree, other) = (&other.tree, other.points);
+    let (tree, other) = (&other.tree, &other.points);
     let k = NORMAL_NEIGHBORS.min(tree.len());
     let queries: Vec<[f32; 3]> = points.iter().map(|&j| other[j as usize]).collect();
     let found = tree.k_nearest(&queries, k);
@@ -436,7 +662,7 @@ mod tests {
     #[test]
     fn a_car_that_drove_on_is_found_with_its_shift() {
         let config = ObjectMotionConfig { enabled: true, ..Default::default() };
-        let objects = moved_objects(&scene(2.0), &scene(2.8), &config);
+        let objects = moved_objects(&scene(2.0), &scene(2.8), None, &config);
         assert_eq!(objects.len(), 1, "only the car moved");
         let s = objects[0].shift;
         assert!((s[0] - 0.8).abs() < 0.05 && s[1].abs() < 0.05 && s[2] == 0.0, "shift {s:?}");
@@ -450,10 +676,69 @@ mod tests {
     #[test]
     fn a_static_scene_moves_nothing() {
         let config = ObjectMotionConfig { enabled: true, ..Default::default() };
-        assert!(moved_objects(&scene(2.0), &scene(2.0), &config).is_empty());
+        assert!(moved_objects(&scene(2.0), &scene(2.0), None, &config).is_empty());
         // Nor does a shift below min_shift.
         let config = ObjectMotionConfig { min_shift: 0.5, ..config };
-        assert!(moved_objects(&scene(2.0), &scene(2.3), &config).is_empty());
+        assert!(moved_objects(&scene(2.0), &scene(2.3), None, &config).is_empty());
+    }
+
+    #[test]
+    fn a_shift_the_third_sweep_refutes_is_dropped() {
+        let config = ObjectMotionConfig { enabled: true, ..Default::default() };
+        let (near, other) = (scene(2.0), scene(2.8));
+        // Constant velocity: the sweep before the nearer one had the car 0.8 m further back.
+        let before = scene(1.2);
+        let beyond = Beyond { points: &before, time_ratio: 1.0 };
+        let objects = moved_objects(&near, &other, Some(beyond), &config);
+        assert_eq!(objects.len(), 1, "confirmed");
+        assert!((objects[0].shift[0] - 0.8).abs() < 0.05, "shift {:?}", objects[0].shift);
+        // A car that stood where the nearer sweep has it: the change is not a motion at constant velocity.
+        let stood = scene(2.0);
+        let beyond = Beyond { points: &stood, time_ratio: 1.0 };
+        assert!(moved_objects(&near, &other, Some(beyond), &config).is_empty());
+        // Without confirmation the shift stands.
+        let unconfirmed = ObjectMotionConfig { confirm: false, ..config };
+        assert_eq!(moved_objects(&near, &other, Some(beyond), &unconfirmed).len(), 1);
+    }
+
+    /// Ground, and a car (4 × 2 × 1.5 m) at `x` seen from the side (its face at y = 6) and, when `end`, from
+    /// its front (x + 4), both at 0.1 m spacing.
+    fn passing_car(x: f32, end: bool) -> Vec<[f32; 3]> {
+        let mut points = Vec::new();
+        for i in -60..60 {
+            for j in -60..60 {
+                points.push([i as f32 * 0.25, j as f32 * 0.25, -1.8]);
+            }
+        }
+        for b in 0..=15 {
+            let h = -1.7 + b as f32 * 0.1;
+            for a in 0..=40 {
+                points.push([x + a as f32 * 0.1, 6.0, h]);
+            }
+            if end {
+                for a in 0..=20 {
+                    points.push([x + 4.0, 6.0 + a as f32 * 0.1, h]);
+                }
+            }
+        }
+        points
+    }
+
+    #[test]
+    fn a_car_that_shows_only_its_side_in_the_other_sweep_is_found_the_way_back() {
+        // The nearer sweep sees the car's side and front; the other only its side, 1.5 m further on. Onto a
+        // side alone no shift along it is fixed; the way back, onto the front, it is.
+        let config = ObjectMotionConfig { enabled: true, confirm: false, ..Default::default() };
+        let (near, other) = (passing_car(2.0, true), passing_car(3.5, false));
+        let one_way = ObjectMotionConfig { both_ways: false, ..config };
+        assert!(moved_objects(&near, &other, None, &one_way).is_empty(), "one way finds no shift");
+        let objects = moved_objects(&near, &other, None, &config);
+        assert_eq!(objects.len(), 1, "found the way back");
+        let s = objects[0].shift;
+        assert!((s[0] - 1.5).abs() < 0.1 && s[1].abs() < 0.05 && s[2] == 0.0, "shift {s:?}");
+        // All of the car's points above the ground band move, front included.
+        let car = near.iter().filter(|p| p[1] >= 5.99 && p[2] > -1.45).count();
+        assert!(objects[0].points.len() >= car, "{} of the car's {car} points", objects[0].points.len());
     }
 
     #[test]
