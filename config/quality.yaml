@@ -3,11 +3,11 @@
 # For offline densification and evaluation, where latency does not matter: NeuroGauss4D-PCI (W = 128), ego-motion
 # first, fitted on 8192 points per sweep for 20 Adam steps per window from the previous window's network, the
 # blended assembly towards 3 neighbours, the papers' middle interval, every interval filled; 100–150 ms a window on
-# 2 cores. Replay protocol (README, "Accuracy at full resolution"), PandaSet CD / F: ×2 0.0665 / 0.928, ×3
-# 0.0824 / 0.912, better than rigid and than realtime.yaml on CD (0.0667, 0.0872) and on F at ×3 (0.9120
+# 2 cores. Replay protocol (README, "Accuracy at full resolution"), PandaSet CD / F: ×2 0.0665 / 0.929, ×3
+# 0.0824 / 0.912, better than rigid and than realtime.yaml on CD (0.0667, 0.0872) and on F at ×3 (0.9121
 # against 0.9115); at ×2 their F is equal to the fifth decimal (both blend towards 3 neighbours). On the papers'
 # 8192-point protocol, whose windows do not overlap (the warm start carries a network from 4 sweeps away), it
-# loses: CD 0.5296 / EMD 100.01, behind copy-nearest (0.5286 / 99.48), rigid and the 100-step cold fit (0.5234 /
+# loses: CD 0.5298 / EMD 100.02, behind copy-nearest (0.5286 / 99.48), rigid and the 100-step cold fit (0.5234 /
 # 99.54).
 # `lidar_upsampler bag IN OUT --topic T --config config/quality.yaml` (or the node with --params-file).
 /**:

@@ -189,7 +189,7 @@
               confirm: true
               # Around the candidates that found no shift, register the other sweep's objects back and take
               # their shift reversed (a car that shows only its side in the other sweep). Replay PandaSet ×2
-              # 0.0690 / 0.923 / 0.0668 → 0.0667 / 0.928 / 0.0633, ×3 0.0896 / 0.907 → 0.0872 / 0.911;
+              # 0.0690 / 0.923 / 0.0668 → 0.0667 / 0.929 / 0.0632, ×3 0.0896 / 0.907 → 0.0872 / 0.911;
               # KITTI-360 and Ouster unchanged.
               both_ways: true
             render:

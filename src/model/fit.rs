@@ -294,15 +294,19 @@ fn objects_between(
         sweeps[sweep].xyz.par_iter().map(|p| transform_point(&to_near, p)).collect()
     };
     let other_points = in_nearer_frame(other);
-    // The sweep on the nearer one's far side, when the window has one, confirms the shifts.
-    let beyond = (2 * nearer).checked_sub(other).filter(|&b| b < sweeps.len() && config.confirm);
-    let beyond_points = beyond.map(in_nearer_frame);
-    let beyond = beyond.zip(beyond_points.as_deref()).map(|(b, points)| Beyond {
-        points,
-        time_ratio: ((frame_times[nearer] - frame_times[b]) / (frame_times[other] - frame_times[nearer])) as f32,
-    });
+    let beyond = far_side(frame_times, (nearer, other)).filter(|&(b, _)| b < sweeps.len() && config.confirm);
+    let beyond_points = beyond.map(|(b, _)| in_nearer_frame(b));
+    let beyond = beyond.zip(beyond_points.as_deref()).map(|((_, time_ratio), points)| Beyond { points, time_ratio });
     cache.push(((nearer, other), moved_objects(&sweeps[nearer].xyz, &other_points, beyond, config)));
     cache.len() - 1
+}
+
+/// The sweep on the nearer one's far side from the other, when the window has one, and the time from it to the
+/// nearer sweep over the time from the nearer sweep to the other ([`Beyond`]: it confirms the objects' shifts).
+fn far_side(frame_times: &[f64; 4], (nearer, other): (usize, usize)) -> Option<(usize, f32)> {
+    let beyond = (2 * nearer).checked_sub(other).filter(|&b| b < frame_times.len())?;
+    let ratio = (frame_times[nearer] - frame_times[beyond]) / (frame_times[other] - frame_times[nearer]);
+    (ratio.is_finite() && ratio > 0.0).then_some((beyond, ratio as f32))
 }
 
 /// A learned model as a [`SceneModel`]: a fresh network per window (from `make`), fitted by [`fit_network`].
@@ -600,5 +604,30 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
 
     fn set_window_poses(&mut self, poses: Option<[Isometry3<f64>; 4]>) {
         self.ego.set_given(poses);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_far_side_sweep_and_its_time_ratio() {
+        let even = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0];
+        let (b, r) = far_side(&even, (1, 2)).unwrap();
+        assert_eq!(b, 0);
+        assert!((r - 1.0).abs() < 1e-6);
+        assert_eq!(far_side(&even, (2, 1)).map(|(b, _)| b), Some(3));
+        // The window's ends have no far side.
+        assert_eq!(far_side(&even, (0, 1)), None);
+        assert_eq!(far_side(&even, (3, 2)), None);
+        // Uneven stamps: 0.2 before the nearer sweep against 0.4 to the other; 0.4 after against 0.4 before.
+        let uneven = [0.0, 0.2, 0.6, 1.0];
+        let (b, r) = far_side(&uneven, (1, 2)).unwrap();
+        assert_eq!(b, 0);
+        assert!((r - 0.5).abs() < 1e-6, "{r}");
+        let (b, r) = far_side(&uneven, (2, 1)).unwrap();
+        assert_eq!(b, 3);
+        assert!((r - 1.0).abs() < 1e-6, "{r}");
     }
 }

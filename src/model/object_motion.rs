@@ -25,9 +25,9 @@
 //!    the other sweep's objects are registered onto the nearer one's points; a failed candidate that such an
 //!    object lands on ([`OVERLAP_SHARE`]) takes that shift reversed, if it passes step 4's test.
 //! 6. Confirmed (`confirm`, given the sweep on the nearer one's far side, [`Beyond`]): at constant velocity the
-//!    object lay a time share of its shift back when that sweep was taken; a shift is kept only when the
-//!    object, moved back so, lies closer to that sweep's points above the ground than where it is. A parked car
-//!    whose samples changed between two sweeps registers to some shift, but it lies on the third where it stood.
+//!    object lay a time share of its shift back when that sweep was taken; a shift is dropped when that sweep
+//!    shows the object where it is now ([`STOOD`]) at least as well as moved back so. A parked car whose samples
+//!    changed between two sweeps registers to some shift, but it lies on the third where it stood.
 //! 7. The object's points move by the other sweep's time share of the shift: constant velocity across the
 //!    interval, as the blend assumes for every other point.
 //!
@@ -54,7 +54,7 @@ pub const MIN_RANGE: f32 = 2.0;
 pub const MAX_RANGE: f32 = 60.0;
 /// A voxel changed when it is farther from the other sweep than this share of its range (and than `changed`).
 pub const RANGE_SHARE: f32 = 0.02;
-/// Most objects registered per sweep pair (those with the most changed voxels; PandaSet has 15–25).
+/// Most objects registered per sweep pair and direction (those with the most changed voxels; PandaSet has 15–25).
 pub const MAX_CANDIDATES: usize = 64;
 /// Fewest changed voxels that make an object a candidate: one or two are mostly a parked car's or a tree's ring
 /// samples falling differently (on the replay at 1 and 2 the scores were the same, and the registrations cost
@@ -139,7 +139,8 @@ pub struct MovedObject {
     pub shift: [f32; 3],
 }
 
-/// The other sweep's points above the ground, with their k-d tree.
+/// A sweep's points above the ground (the other sweep's; or the nearer one's, registering back), with their k-d
+/// tree.
 struct Surface {
     points: Vec<[f32; 3]>,
     tree: NearestNeighbors,
@@ -156,9 +157,10 @@ impl Surface {
 /// The sweep on the far side of the nearer one from the other (in the same frame), which confirms or refutes a
 /// shift: at constant velocity the object lay at `−time_ratio ×` its shift when this sweep was taken
 /// (`time_ratio`: the time from it to the nearer sweep over the time from the nearer sweep to the other). A shift
-/// is kept only when the object, moved back by that much, lies closer to this sweep's points above the ground
-/// than where it is: a parked car whose ring samples changed between two sweeps registers to some shift, but it
-/// lies on the third sweep where it stands.
+/// is dropped when this sweep's points above the ground show the object where it is ([`STOOD`]) at least as
+/// well as moved back by that much: a parked car whose ring samples changed between two sweeps registers to some
+/// shift, but it lies on the third sweep where it stands. (Above the ground by the nearer and other sweeps'
+/// ground grid.)
 #[derive(Debug, Clone, Copy)]
 pub struct Beyond<'a> {
     pub points: &'a [[f32; 3]],
@@ -188,7 +190,7 @@ pub fn moved_objects(
     let mut moved = forward.moved;
     if config.both_ways && !forward.failed.is_empty() {
         // Only around the objects that found no shift: the other sweep's objects there, registered back.
-        let region = Region::around(near, &forward.failed, REVERSE_REACH);
+        let region = Region::around(near, forward.failed.iter().map(|f| f.as_slice()), REVERSE_REACH);
         let inside = |p: &[f32; 3]| region.contains(p) && above(p);
         let near_surface = Surface::of(near, &indices_where(near, &inside));
         let backward = registered(other, &indices_where(other, &inside), &near_surface, config);
@@ -338,7 +340,12 @@ fn accepted(sample: &[[f32; 3]], shift: [f32; 2], surface: &Surface, config: &Ob
         && truncated_cost(sample, shift, surface) <= config.accept_ratio * truncated_cost(sample, [0.0; 2], surface)
 }
 
-/// The objects of `moved` whose shift `beyond` confirms (see [`Beyond`]).
+/// A shift is refuted only where the third sweep shows the object standing: its truncated mean squared distance
+/// to that sweep where it is now under this share of the truncation (and no larger than moved back). An object
+/// the third sweep does not show (hidden, out of view, not yet there) keeps its shift.
+pub const STOOD: f32 = 0.5;
+
+/// The objects of `moved` whose shift `beyond` does not refute (see [`Beyond`], [`STOOD`]).
 fn confirmed(
     near: &[[f32; 3]],
     moved: Vec<MovedObject>,
@@ -348,11 +355,12 @@ fn confirmed(
 ) -> Vec<MovedObject> {
     // Only around the moved objects: as far back as the longest shift goes, and the cost's radius.
     let last = *RADII.last().expect("radii");
-    let objects: Vec<Vec<u32>> = moved.iter().map(|o| o.points.clone()).collect();
-    let region = Region::around(near, &objects, beyond.time_ratio * config.max_shift + last);
+    let objects = moved.iter().map(|o| o.points.as_slice());
+    let region = Region::around(near, objects, beyond.time_ratio * config.max_shift + last);
     let points: Vec<[f32; 3]> = beyond.points.par_iter().copied().filter(|p| region.contains(p) && above(p)).collect();
     if points.is_empty() {
-        return Vec::new();
+        // Nothing there to refute a shift with.
+        return moved;
     }
     let tree = NearestNeighbors::new(&points);
     let cost = |sample: &[[f32; 3]], back: [f32; 3]| -> f32 {
@@ -365,7 +373,8 @@ fn confirmed(
         .filter(|object| {
             let sample = sample_of(near, &object.points);
             let back = object.shift.map(|v| beyond.time_ratio * v);
-            cost(&sample, back) < cost(&sample, [0.0; 3])
+            let (standing, moved_back) = (cost(&sample, [0.0; 3]), cost(&sample, back));
+            moved_back < standing || standing >= STOOD * last * last
         })
         .collect()
 }
@@ -378,7 +387,7 @@ struct Region {
 
 impl Region {
     /// The cells within `margin` (m) of the bounding box of each object (indices into `xyz`).
-    fn around(xyz: &[[f32; 3]], objects: &[Vec<u32>], margin: f32) -> Self {
+    fn around<'a>(xyz: &[[f32; 3]], objects: impl Iterator<Item = &'a [u32]>, margin: f32) -> Self {
         let side = (2 * GRID_HALF) as usize;
         let mut covered = vec![false; side * side];
         let clamp = |v: f32| {
@@ -699,6 +708,16 @@ mod tests {
         // Without confirmation the shift stands.
         let unconfirmed = ObjectMotionConfig { confirm: false, ..config };
         assert_eq!(moved_objects(&near, &other, Some(beyond), &unconfirmed).len(), 1);
+        // Twice as long before: 1.6 m back.
+        let earlier = scene(0.4);
+        let beyond = Beyond { points: &earlier, time_ratio: 2.0 };
+        assert_eq!(moved_objects(&near, &other, Some(beyond), &config).len(), 1, "confirmed at twice the time");
+        let beyond = Beyond { points: &stood, time_ratio: 2.0 };
+        assert!(moved_objects(&near, &other, Some(beyond), &config).is_empty());
+        // A third sweep without the car (hidden, not yet there) refutes nothing.
+        let bare: Vec<[f32; 3]> = stood.iter().copied().filter(|p| p[2] < -1.75).collect();
+        let beyond = Beyond { points: &bare, time_ratio: 1.0 };
+        assert_eq!(moved_objects(&near, &other, Some(beyond), &config).len(), 1, "no evidence against it");
     }
 
     /// Ground, and a car (4 × 2 × 1.5 m) at `x` seen from the side (its face at y = 6) and, when `end`, from
