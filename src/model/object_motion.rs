@@ -394,14 +394,7 @@ impl Region {
             (floor_to_i32((v / GROUND_CELL).clamp(-(GRID_HALF as f32), GRID_HALF as f32 - 1.0)) + GRID_HALF) as usize
         };
         for points in objects {
-            let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
-            for &i in points {
-                let p = xyz[i as usize];
-                for k in 0..2 {
-                    lo[k] = lo[k].min(p[k]);
-                    hi[k] = hi[k].max(p[k]);
-                }
-            }
+            let (lo, hi) = horizontal_bounds(xyz, points);
             if lo[0] > hi[0] {
                 continue;
             }
@@ -548,6 +541,12 @@ fn group(xyz: &[[f32; 3]], indices: &[u32], config: &ObjectMotionConfig) -> Vec<
 
 /// The diagonal (m) of the points' horizontal bounding box.
 fn extent(xyz: &[[f32; 3]], points: &[u32]) -> f32 {
+    let (lo, hi) = horizontal_bounds(xyz, points);
+    ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2)).sqrt()
+}
+
+/// The lowest and highest x and y of the points `points` of `xyz` (+∞ and −∞ for none).
+fn horizontal_bounds(xyz: &[[f32; 3]], points: &[u32]) -> ([f32; 2], [f32; 2]) {
     let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
     for &i in points {
         let p = xyz[i as usize];
@@ -556,7 +555,7 @@ fn extent(xyz: &[[f32; 3]], points: &[u32]) -> f32 {
             hi[k] = hi[k].max(p[k]);
         }
     }
-    ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2)).sqrt()
+    (lo, hi)
 }
 
 /// Neighbours that fix the normal of a point of the other sweep.
