@@ -183,9 +183,10 @@
               max_shift: 5.0
               # Keep a shift when it brings the object's mean squared distance to this share.
               accept_ratio: 0.6
-              # Keep a shift only when the sweep on the nearer one's far side has the object where constant
-              # velocity puts it (a parked car whose ring samples changed is not moved). Replay PandaSet ×2: CD /
-              # F / above ground 0.0691 / 0.921 / 0.0669 → 0.0690 / 0.923 / 0.0668.
+              # Drop a shift when the sweep on the nearer one's far side shows the object standing where it is
+              # rather than where constant velocity puts it (a parked car whose ring samples changed is not
+              # moved). Replay PandaSet ×2: CD / F / above ground 0.0691 / 0.921 / 0.0669 → 0.0690 / 0.923 /
+              # 0.0668 (measured with a stricter first rule; see README).
               confirm: true
               # Around the candidates that found no shift, register the other sweep's objects back and take
               # their shift reversed (a car that shows only its side in the other sweep). Replay PandaSet ×2

@@ -9,7 +9,7 @@
 //! 2. An object is a candidate when at least [`MIN_CHANGED_VOXELS`] of its voxels (their first points) lie
 //!    farther than [`ObjectMotionConfig::changed`] (or [`RANGE_SHARE`] of their range: the far field's rings are
 //!    sparse) from the other sweep's points above the ground (the ground grid is the two sweeps' together); at
-//!    most [`MAX_CANDIDATES`] per sweep pair, those with the most changed voxels.
+//!    most [`MAX_CANDIDATES`] per sweep pair and direction, those with the most changed voxels.
 //! 3. A candidate is registered onto the other sweep's points above the ground: a horizontal shift, point to plane
 //!    on the steep surfaces' horizontal normals, over a shrinking correspondence radius ([`RADII`]; once a step is
 //!    shorter than [`SETTLED`], the rest of that radius's iterations are skipped). Point to point would not do: a
@@ -88,7 +88,7 @@ pub struct ObjectMotionConfig {
     pub max_shift: f32,
     /// A shift is kept when the object's mean squared distance to the other sweep falls to this share.
     pub accept_ratio: f32,
-    /// Keep a shift only when the sweep on the nearer one's far side confirms it (see [`Beyond`]).
+    /// Drop a shift that the sweep on the nearer one's far side refutes (see [`Beyond`], [`STOOD`]).
     pub confirm: bool,
     /// Register the other sweep's objects back as well, for the objects that found no shift (see `reversed`).
     pub both_ways: bool,
