@@ -48,6 +48,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use nalgebra::Isometry3;
+use rayon::prelude::*;
 
 use super::baselines::{interpolate, transform_point, EgoMotion, IcpConfig};
 use super::blend::{blend_towards, blend_towards_registered, BlendReach};
@@ -288,7 +289,6 @@ fn objects_between(
     if let Some(slot) = cache.iter().position(|(pair, _)| *pair == (nearer, other)) {
         return slot;
     }
-    use rayon::prelude::*;
     let in_nearer_frame = |sweep: usize| -> Vec<[f32; 3]> {
         let to_near = poses[nearer].inverse() * poses[sweep];
         sweeps[sweep].xyz.par_iter().map(|p| transform_point(&to_near, p)).collect()

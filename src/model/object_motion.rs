@@ -147,10 +147,13 @@ struct Surface {
 }
 
 impl Surface {
+    fn new(points: Vec<[f32; 3]>) -> Self {
+        Self { tree: NearestNeighbors::new(&points), points }
+    }
+
     /// The points `indices` of `xyz`.
     fn of(xyz: &[[f32; 3]], indices: &[u32]) -> Self {
-        let points: Vec<[f32; 3]> = indices.iter().map(|&i| xyz[i as usize]).collect();
-        Self { tree: NearestNeighbors::new(&points), points }
+        Self::new(indices.iter().map(|&i| xyz[i as usize]).collect())
     }
 }
 
@@ -362,18 +365,15 @@ fn confirmed(
         // Nothing there to refute a shift with.
         return moved;
     }
-    let tree = NearestNeighbors::new(&points);
-    let cost = |sample: &[[f32; 3]], back: [f32; 3]| -> f32 {
-        let moved: Vec<[f32; 3]> = sample.iter().map(|p| [p[0] - back[0], p[1] - back[1], p[2] - back[2]]).collect();
-        let found = tree.nearest(&moved);
-        found.sq_dist.iter().map(|&d2| d2.min(last * last)).sum::<f32>() / sample.len().max(1) as f32
-    };
+    let surface = Surface::new(points);
     moved
         .into_par_iter()
         .filter(|object| {
             let sample = sample_of(near, &object.points);
-            let back = object.shift.map(|v| beyond.time_ratio * v);
-            let (standing, moved_back) = (cost(&sample, [0.0; 3]), cost(&sample, back));
+            // Shifts are horizontal: back by the time share of x and y.
+            let back = [-beyond.time_ratio * object.shift[0], -beyond.time_ratio * object.shift[1]];
+            let (standing, moved_back) =
+                (truncated_cost(&sample, [0.0; 2], &surface), truncated_cost(&sample, back, &surface));
             moved_back < standing || standing >= STOOD * last * last
         })
         .collect()
