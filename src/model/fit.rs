@@ -29,10 +29,10 @@
 //! Ego-motion first (`ego_motion.enabled`): the window's sweeps are registered to each other
 //! ([`crate::model::baselines::EgoMotion`], each pair once) and moved into the first sweep's frame before
 //! anything is fitted, so the static world stands still and the network models only what is left. With the
-//! moving-point test that is little: at 5 Hz input a vehicle stays within the test's 2 m of itself and is moved
-//! by the objects' step below, and the residual moves a few dozen sparse far points a sweep (README, "What the
-//! residual moves today"). A prediction is the compensated points plus the residual flow, moved into the sensor frame
-//! at t by the interpolated pose. A residual shorter than `ego_motion.residual_gate` (m) is sensor noise and
+//! moving-point test that is little: at 5 Hz input a car under 10 m/s stays within the test's 2 m of itself
+//! (vehicles within 60 m are moved by the objects' step below), and the residual moves a few dozen sparse far
+//! points a sweep (README, "What the residual moves today"). A prediction is the compensated points plus the
+//! residual flow, moved into the sensor frame at t by the interpolated pose. A residual shorter than `ego_motion.residual_gate` (m) is sensor noise and
 //! fitting noise on a static surface: it is zeroed, so such a point stays exactly where ego-motion puts it.
 //!
 //! Moving objects (`ego_motion.objects`, the last step of an ego-motion `blended` sweep): the nearer sweep's
