@@ -1,6 +1,6 @@
 //! `eval --protocol replay` checked against an independent computation: the CLI runs the engine over every
 //! other PandaSet sweep and writes its report and the synthetic sweeps it scored; Python (rosbags reads the bag,
-//! scipy's k-d tree finds the neighbours) recomputes every interval's CD, above-ground CD and F-score for the
+//! scipy's k-d tree finds the neighbours) recomputes every interval's CD, above-ground CD, F-score and capped CD for the
 //! synthetic sweep and both real neighbours from the definitions, and they must agree.
 
 mod common;
@@ -34,7 +34,8 @@ def scores(pred, truth):
     cd = np.mean(d_pt ** 2) + np.mean(d_tp ** 2)
     p, r = np.mean(d_pt <= 0.1), np.mean(d_tp <= 0.1)
     f = 2 * p * r / (p + r) if p + r > 0 else 0.0
-    return cd, f
+    capped = np.mean(np.minimum(d_pt ** 2, 1.0)) + np.mean(np.minimum(d_tp ** 2, 1.0))
+    return cd, f, capped
 
 def above(points, g):
     return points[points[:, 2] > g + 0.3]
@@ -51,9 +52,9 @@ for s in report['per_interval']:
     synthetic = np.load(f'{sweeps}/synthetic_{i}.npy').astype(np.float64)
     row = {'truth_index': i}
     for name, pred in [('', synthetic), ('_prev', clouds[prev]), ('_next', clouds[nxt])]:
-        cd, f = scores(pred, truth)
-        cd_obj, _ = scores(above(pred, g), above(truth, g))
-        row['cd' + name], row['f10' + name], row['cd_obj' + name] = cd, f, cd_obj
+        cd, f, capped = scores(pred, truth)
+        cd_obj, _, _ = scores(above(pred, g), above(truth, g))
+        row['cd' + name], row['f10' + name], row['cd_obj' + name], row['cd_capped' + name] = cd, f, cd_obj, capped
     out.append(row)
 print(json.dumps(out))
 "#;
@@ -87,7 +88,11 @@ fn replay_scores_agree_with_scipy() {
     let theirs = theirs.as_array().unwrap();
     assert_eq!(theirs.len(), ours.len());
     for (a, b) in ours.iter().zip(theirs) {
-        for key in ["cd", "cd_obj", "f10", "cd_prev", "cd_obj_prev", "f10_prev", "cd_next", "cd_obj_next", "f10_next"] {
+        for key in ["cd", "cd_obj", "f10", "cd_capped"]
+            .iter()
+            .flat_map(|k| [k.to_string(), format!("{k}_prev"), format!("{k}_next")])
+        {
+            let key = key.as_str();
             let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
             assert!(
                 (x - y).abs() <= 1e-4 * y.abs().max(1e-3),
@@ -95,13 +100,20 @@ fn replay_scores_agree_with_scipy() {
                 a["truth_index"]
             );
         }
-        let wins = a["cd"].as_f64() < a["cd_prev"].as_f64() && a["cd"].as_f64() < a["cd_next"].as_f64();
-        assert_eq!(a["wins"].as_bool(), Some(wins));
+        let beats = |key: &str| {
+            let (s, p, n) = (a[key].as_f64(), a[format!("{key}_prev")].as_f64(), a[format!("{key}_next")].as_f64());
+            s < p && s < n
+        };
+        assert_eq!(a["wins"].as_bool(), Some(beats("cd")));
+        assert_eq!(a["wins_capped"].as_bool(), Some(beats("cd_capped")));
+        // A capped distance never exceeds the distance.
+        assert!(a["cd_capped"].as_f64() <= a["cd"].as_f64());
     }
     // The means are the means of the intervals.
     let mean = |key: &str| ours.iter().map(|s| s[key].as_f64().unwrap()).sum::<f64>() / ours.len() as f64;
     assert!((report["cd_mean"].as_f64().unwrap() - mean("cd")).abs() < 1e-12);
     assert!((report["f10_mean"].as_f64().unwrap() - mean("f10")).abs() < 1e-12);
+    assert!((report["cd_capped_mean"].as_f64().unwrap() - mean("cd_capped")).abs() < 1e-12);
 }
 
 /// The params file `path` with the `enabled: true` of the section that starts with `marker` set to false.

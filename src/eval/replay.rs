@@ -6,7 +6,9 @@
 //! Per interval: Chamfer on every point (`cd`), Chamfer above the ground (`cd_obj`), the F-score at 0.1 m (`f10`)
 //! — for the synthetic sweep and for the previous and the next input sweep — and whether the synthetic sweep beats
 //! both neighbours (`wins`, on CD; `wins_obj` on above-ground CD). "Best neighbour" is the better of the two real
-//! neighbours per interval and per metric, chosen with hindsight.
+//! neighbours per interval and per metric, chosen with hindsight. Beside them, the Chamfer distance with each point's
+//! squared distance capped at 1 m² (`cd_capped`, `wins_capped`; [`crate::metrics::CD_CAP`]): the same comparison
+//! without the handful of stray returns that decide the plain CD between two close sweeps.
 //!
 //! The engine runs with the factor-K schedule, so its synthetic stamps are the interval's K-ths; a withheld sweep
 //! is matched to the synthetic sweep nearest its stamp when they are within a tenth of the input period (real
@@ -51,6 +53,12 @@ pub struct IntervalScore {
     pub f10_next: f64,
     pub wins: bool,
     pub wins_obj: bool,
+    /// Chamfer distance with each point's squared distance capped at [`crate::metrics::CD_CAP`] (m²).
+    pub cd_capped: f64,
+    pub cd_capped_prev: f64,
+    pub cd_capped_next: f64,
+    /// The synthetic sweep beats both neighbours on the capped Chamfer distance.
+    pub wins_capped: bool,
     pub points: usize,
     pub truth_points: usize,
 }
@@ -78,6 +86,11 @@ pub struct ReplayReport {
     pub cd_obj_mean: f64,
     pub cd_obj_best_neighbour_mean: f64,
     pub wins_obj: usize,
+    pub cd_capped_mean: f64,
+    pub cd_capped_prev_mean: f64,
+    pub cd_capped_next_mean: f64,
+    pub cd_capped_best_neighbour_mean: f64,
+    pub wins_capped: usize,
     pub fit_ms_median: f64,
     pub predict_ms_median: f64,
     /// Mean of synthetic points / withheld points.
@@ -205,6 +218,10 @@ fn interval_score(
         f10_next: n.f10,
         wins: s.cd < p.cd && s.cd < n.cd,
         wins_obj: s.cd_obj < p.cd_obj && s.cd_obj < n.cd_obj,
+        cd_capped: s.cd_capped,
+        cd_capped_prev: p.cd_capped,
+        cd_capped_next: n.cd_capped,
+        wins_capped: s.cd_capped < p.cd_capped && s.cd_capped < n.cd_capped,
         points,
         truth_points,
     }
@@ -249,6 +266,11 @@ fn summarise(
         cd_obj_mean: mean(|s| s.cd_obj),
         cd_obj_best_neighbour_mean: mean(|s| s.cd_obj_prev.min(s.cd_obj_next)),
         wins_obj: per_interval.iter().filter(|s| s.wins_obj).count(),
+        cd_capped_mean: mean(|s| s.cd_capped),
+        cd_capped_prev_mean: mean(|s| s.cd_capped_prev),
+        cd_capped_next_mean: mean(|s| s.cd_capped_next),
+        cd_capped_best_neighbour_mean: mean(|s| s.cd_capped_prev.min(s.cd_capped_next)),
+        wins_capped: per_interval.iter().filter(|s| s.wins_capped).count(),
         fit_ms_median: median(fit_ms),
         predict_ms_median: median(predict_ms),
         size_ratio_mean: mean(|s| s.points as f64 / s.truth_points as f64),
@@ -268,20 +290,29 @@ impl ReplayReport {
             self.intervals,
             if self.unmatched > 0 { format!(" ({} without a synthetic sweep)", self.unmatched) } else { String::new() }
         );
-        out += &format!("{:<16} {:>10} {:>10} {:>12}\n", "", "CD m²", "F@0.1m", "CD above gnd");
+        out += &format!("{:<16} {:>10} {:>10} {:>12} {:>12}\n", "", "CD m²", "F@0.1m", "CD above gnd", "CD ≤ 1 m²");
         let best_obj = self.cd_obj_best_neighbour_mean;
         let rows = [
-            ("synthetic", self.cd_mean, self.f10_mean, self.cd_obj_mean),
-            ("previous input", self.cd_prev_mean, self.f10_prev_mean, f64::NAN),
-            ("next input", self.cd_next_mean, self.f10_next_mean, f64::NAN),
-            ("best neighbour", self.cd_best_neighbour_mean, self.f10_best_neighbour_mean, best_obj),
+            ("synthetic", self.cd_mean, self.f10_mean, self.cd_obj_mean, self.cd_capped_mean),
+            ("previous input", self.cd_prev_mean, self.f10_prev_mean, f64::NAN, self.cd_capped_prev_mean),
+            ("next input", self.cd_next_mean, self.f10_next_mean, f64::NAN, self.cd_capped_next_mean),
+            (
+                "best neighbour",
+                self.cd_best_neighbour_mean,
+                self.f10_best_neighbour_mean,
+                best_obj,
+                self.cd_capped_best_neighbour_mean,
+            ),
         ];
-        for (name, cd, f, obj) in rows {
-            out += &format!("{name:<16} {cd:>10.4} {f:>10.3} {obj:>12.4}\n");
+        for (name, cd, f, obj, capped) in rows {
+            out += &format!("{name:<16} {cd:>10.4} {f:>10.3} {obj:>12.4} {capped:>12.4}\n");
         }
         out += &format!(
-            "wins (beats both neighbours): {} / {} on CD, {} / {} above ground\n",
-            self.wins, self.intervals, self.wins_obj, self.intervals
+            "wins (beats both neighbours): {} / {n} on CD, {} / {n} above ground, {} / {n} on CD ≤ 1 m²\n",
+            self.wins,
+            self.wins_obj,
+            self.wins_capped,
+            n = self.intervals
         );
         out += &format!(
             "fit: median {:.1} ms per window; predict: median {:.1} ms per sweep; size ratio {:.3}\n",

@@ -9,5 +9,5 @@ mod score;
 
 pub use chamfer::{chamfer, chamfer_gradient, chamfer_with_trees};
 pub use emd::{approx_match, emd, ApproxMatch, MatchedRow};
-pub use replay_score::{above_ground, ground_height, sweep_score, SweepScore, F_THRESHOLD};
+pub use replay_score::{above_ground, ground_height, sweep_score, SweepScore, CD_CAP, F_THRESHOLD};
 pub use score::{score, score_points, FrameScore};
