@@ -1,7 +1,7 @@
 //! `eval --protocol replay` checked against an independent computation: the CLI runs the engine over every
 //! other PandaSet sweep and writes its report and the synthetic sweeps it scored; Python (rosbags reads the bag,
-//! scipy's k-d tree finds the neighbours) recomputes every interval's CD, above-ground CD, F-score and capped CD for the
-//! synthetic sweep and both real neighbours from the definitions, and they must agree.
+//! scipy's k-d tree finds the neighbours) recomputes every interval's CD, above-ground CD, F-score and capped CD
+//! for the synthetic sweep and both real neighbours from the definitions, and they must agree.
 
 mod common;
 
@@ -113,7 +113,16 @@ fn replay_scores_agree_with_scipy() {
     let mean = |key: &str| ours.iter().map(|s| s[key].as_f64().unwrap()).sum::<f64>() / ours.len() as f64;
     assert!((report["cd_mean"].as_f64().unwrap() - mean("cd")).abs() < 1e-12);
     assert!((report["f10_mean"].as_f64().unwrap() - mean("f10")).abs() < 1e-12);
-    assert!((report["cd_capped_mean"].as_f64().unwrap() - mean("cd_capped")).abs() < 1e-12);
+    for of in ["cd_capped", "cd_capped_prev", "cd_capped_next"] {
+        assert!((report[format!("{of}_mean")].as_f64().unwrap() - mean(of)).abs() < 1e-12, "{of}_mean");
+    }
+    let best = ours.iter().map(|s| s["cd_capped_prev"].as_f64().unwrap().min(s["cd_capped_next"].as_f64().unwrap()));
+    let best = best.sum::<f64>() / ours.len() as f64;
+    assert!((report["cd_capped_best_neighbour_mean"].as_f64().unwrap() - best).abs() < 1e-12);
+    let won = ours.iter().filter(|s| s["wins_capped"].as_bool() == Some(true)).count() as u64;
+    assert_eq!(report["wins_capped"].as_u64(), Some(won));
+    // The cap bites on real sweeps: their stray returns are most of the plain CD.
+    assert!(ours.iter().all(|s| s["cd_capped"].as_f64().unwrap() < 0.8 * s["cd"].as_f64().unwrap()));
 }
 
 /// The params file `path` with the `enabled: true` of the section that starts with `marker` set to false.

@@ -290,7 +290,7 @@ impl ReplayReport {
             self.intervals,
             if self.unmatched > 0 { format!(" ({} without a synthetic sweep)", self.unmatched) } else { String::new() }
         );
-        out += &format!("{:<16} {:>10} {:>10} {:>12} {:>12}\n", "", "CD m²", "F@0.1m", "CD above gnd", "CD ≤ 1 m²");
+        out += &format!("{:<16} {:>10} {:>10} {:>12} {:>12}\n", "", "CD m²", "F@0.1m", "CD above gnd", "CD cap 1 m²");
         let best_obj = self.cd_obj_best_neighbour_mean;
         let rows = [
             ("synthetic", self.cd_mean, self.f10_mean, self.cd_obj_mean, self.cd_capped_mean),
@@ -308,7 +308,7 @@ impl ReplayReport {
             out += &format!("{name:<16} {cd:>10.4} {f:>10.3} {obj:>12.4} {capped:>12.4}\n");
         }
         out += &format!(
-            "wins (beats both neighbours): {} / {n} on CD, {} / {n} above ground, {} / {n} on CD ≤ 1 m²\n",
+            "wins (beats both neighbours): {} / {n} on CD, {} / {n} above ground, {} / {n} on CD capped at 1 m²\n",
             self.wins,
             self.wins_obj,
             self.wins_capped,
@@ -356,6 +356,8 @@ mod tests {
         for s in &report.per_interval {
             // The midpoint ties to the earlier sweep: 1 m off each way → CD = 2 m², F = 0; it equals the previous.
             assert!((s.cd - 2.0).abs() < 1e-6 && s.cd == s.cd_prev && s.cd == s.cd_next, "{s:?}");
+            // Every squared distance is 1 m², at the cap: the capped CD is the same.
+            assert!((s.cd_capped - 2.0).abs() < 1e-6 && !s.wins_capped, "{s:?}");
             assert_eq!(s.f10, 0.0);
             assert!(!s.wins);
             assert_eq!(s.stamp_offset_ms, 0.0);

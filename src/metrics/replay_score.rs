@@ -24,8 +24,8 @@ pub const GROUND_QUANTILE: f64 = 0.05;
 pub const ABOVE_GROUND: f32 = 0.3;
 /// The F-score threshold (m).
 pub const F_THRESHOLD: f32 = 0.1;
-/// Largest squared distance (m²) a point contributes to the capped Chamfer distance: 1 m, half the blend's
-/// same-surface radius, beyond which a point is missing or extra rather than misplaced.
+/// Largest squared distance (m²) a point contributes to the capped Chamfer distance: a point more than 1 m (ten
+/// times the F-score's threshold) from the other cloud is missing or extra rather than misplaced.
 pub const CD_CAP: f32 = 1.0;
 
 /// Scores of one predicted sweep against the real one at its stamp.
@@ -141,6 +141,9 @@ mod tests {
         // Prediction → truth: 100 m² over 6 points; truth → prediction: 0.
         assert!((s.cd - 100.0 / 6.0).abs() < 1e-5, "{}", s.cd);
         assert!((s.cd_capped - 1.0 / 6.0).abs() < 1e-7, "{}", s.cd_capped);
+        // The other way round the stray is a truth point no prediction comes near: the same, from that side.
+        let s = sweep_score(&truth, &pred, ground_height(&pred));
+        assert!((s.cd - 100.0 / 6.0).abs() < 1e-5 && (s.cd_capped - 1.0 / 6.0).abs() < 1e-7, "{s:?}");
     }
 
     #[test]
