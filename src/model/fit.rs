@@ -32,8 +32,9 @@
 //! moving-point test that is little: at 5 Hz input a car under 10 m/s stays within the test's 2 m of itself
 //! (vehicles within 60 m are moved by the objects' step below), and the residual moves a few dozen sparse far
 //! points a sweep (README, "What the residual moves today"). A prediction is the compensated points plus the
-//! residual flow, moved into the sensor frame at t by the interpolated pose. A residual shorter than `ego_motion.residual_gate` (m) is sensor noise and
-//! fitting noise on a static surface: it is zeroed, so such a point stays exactly where ego-motion puts it.
+//! residual flow, moved into the sensor frame at t by the interpolated pose. A residual shorter than
+//! `ego_motion.residual_gate` (m) is sensor noise and fitting noise on a static surface: it is zeroed, so such a
+//! point stays exactly where ego-motion puts it.
 //!
 //! Moving objects (`ego_motion.objects`, the last step of an ego-motion `blended` sweep): the nearer sweep's
 //! objects that moved are registered onto the other sweep as wholes, one horizontal shift each, and moved by the
