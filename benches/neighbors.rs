@@ -2,13 +2,6 @@
 //! sweep-like scene (ground rings, walls, scattered returns) and answering the next sweep's 106k nearest-point
 //! queries (the same scene, every point moved by up to 3 cm: the blend's and the moving-point test's case), and
 //! the 10-nearest queries of an ICP target (6k points). Run: `cargo bench --bench neighbors`.
-//!
-//! On this 2-core machine (2026-12-17, both cores; a quarter of this scene is scattered returns, dearer to answer
-//! than a real sweep's), 32-point coordinate blocks against the 16-point rows before them, same hour: build 8.4 →
-//! 8.9 ms (the blocks are packed after the parallel build), the 106k queries 45.7 → 28.6 ms, the ICP target's
-//! 10-nearest 5.1 → 5.0 ms. On real
-//! PandaSet sweeps, timed one query at a time by a scratch program (README "Real time"): 0.25–0.33 µs per
-//! nearest-point query here against 0.5–0.6 µs through kiddo's `ImmutableKdTree`, the k-d tree this replaced.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use lidar_upsampler::cloud::NearestNeighbors;

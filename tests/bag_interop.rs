@@ -646,7 +646,7 @@ fn corrupt_and_truncated_files_are_errors() {
     let err = bag.all_messages().unwrap().find_map(Result::err).expect("a corrupt chunk is an error").to_string();
     assert!(err.contains("bad.mcap") && err.contains(&format!("offset {start}")), "{err}");
 
-    // A string length far past its record (found by `fuzz/run mcap_bag`, issue #13): `mcap` would reserve the
+    // A string length far past its record (found by `fuzz/run mcap_bag`): `mcap` would reserve the
     // declared 4 GiB before reading; the reader refuses the record first and says which field of which record.
     let topic = b"\x06\x00\x00\x00/cloud";
     let at = bytes.windows(topic.len()).rposition(|w| w == topic).expect("the summary's /cloud channel record");

@@ -117,7 +117,7 @@ fn eval_defaults_to_the_replay_protocol_and_refuses_the_other_protocols_flags() 
     }
 }
 
-/// Issue #13: a setting no model can run with is refused before anything starts — one line naming the
+/// A setting no model can run with is refused before anything starts — one line naming the
 /// parameter, the value and the range, exit status 2 — by the node (no DDS participant is created) and by `bag`.
 #[test]
 fn a_bad_model_setting_is_refused_at_start_with_its_name_value_and_range() {
@@ -155,8 +155,8 @@ fn a_bad_model_setting_is_refused_at_start_with_its_name_value_and_range() {
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
 
-/// Issue #13: `play` refuses a playback or `/clock` rate that is not finite, not positive or absurdly high
-/// (`--clock inf` used to give a zero period and spin a core) before it opens the bag or creates a participant.
+/// `play` refuses a playback or `/clock` rate that is not finite, not positive or absurdly high
+/// (`--clock inf` would give a zero period and spin a core) before it opens the bag or creates a participant.
 #[test]
 fn play_refuses_rates_outside_their_range() {
     let bag = data("pandaset-002");

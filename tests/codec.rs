@@ -197,7 +197,7 @@ fn malformed_messages_are_typed_errors() {
     assert!(text.contains("23 bytes") && text.contains("24"), "{text}");
 }
 
-/// Found by `fuzz/run point_cloud2` (issue #13): a layout whose y (uint32 at offset 5) and z (float32 at offset 8)
+/// Found by `fuzz/run point_cloud2`: a layout whose y (uint32 at offset 5) and z (float32 at offset 8)
 /// share a byte decoded, but its values could not be encoded back (writing z changed y). Fields that share bytes
 /// are refused unless they are an alias (same offset, type and count), which decodes and round-trips.
 #[test]

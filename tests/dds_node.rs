@@ -454,13 +454,13 @@ fn dds_pandaset_replay_doubles_the_rate() {
     assert_eq!(last["malformed_inputs"], "0");
 }
 
-/// Issue #5 on real DDS: the full 10 Hz bag played at real time into the node with `config/realtime.yaml`
+/// The real-time config on real DDS: the full 10 Hz bag played at real time into the node with `config/realtime.yaml`
 /// (NeuroGauss4D-PCI, warm start, best-effort output). Every window is fitted or counted as skipped, and the count
-/// is printed (the target, none skipped, is a speed figure checked with the release build: README "Real time").
+/// is printed (how many a machine fits in time is a speed figure: docs/performance.md).
 /// A second subscriber of `points_out` hangs (SIGSTOP) as soon as the sweeps flow; the node must go on serving
 /// the live one, and its memory must stay inside the 500 MiB budget while it publishes ~70 clouds of 2 MB (the
 /// best-effort writer keeps `output_qos_depth` of them; a reliable rustdds writer with a stalled reliable reader
-/// keeps every one: measured 620 MiB after 20 s, README "Memory").
+/// keeps every one: docs/ros-interface.md, "Memory and the output QoS").
 #[test]
 fn dds_realtime_config_at_full_rate_with_a_stalled_reader() {
     if !in_private_netns("dds_realtime_config_at_full_rate_with_a_stalled_reader") {
@@ -542,7 +542,7 @@ fn dds_realtime_config_at_full_rate_with_a_stalled_reader() {
 
     // Latest mode, live: the first two intervals stay empty, every later one is a window fitted or skipped.
     // What is asserted is bookkeeping, which holds however loaded the machine is; how many windows a busy machine
-    // fits in time is a speed figure (`bench`, README "Real time").
+    // fits in time is a speed figure (`bench`, docs/performance.md).
     assert_eq!(count("clouds_received"), sweeps, "every sweep arrived");
     assert_eq!(count("malformed_inputs"), 0);
     assert_eq!(count("sweeps_in") + count("queue_dropped"), sweeps, "every sweep reached the engine or was counted");
@@ -706,7 +706,7 @@ fn read_npy_xyz(path: &Path) -> Vec<[f32; 3]> {
         .collect()
 }
 
-/// Issue #11: the node takes the sensor's pose from `/tf` (`odom_frame`) and publishes the very sweeps the replay
+/// The node takes the sensor's pose from `/tf` (`odom_frame`) and publishes the very sweeps the replay
 /// protocol scores. The PandaSet bag thinned to 5 Hz is played with its `/tf` (world → pandar64 at every sweep)
 /// into the node with `config/default.yaml`; `eval --protocol replay --factor 2` runs the same engine over the
 /// 10 Hz bag and saves the sweeps it scores. Every synthetic sweep the Cyclone subscriber receives must be the
@@ -821,7 +821,7 @@ fn dds_node_with_tf_poses_publishes_the_replay_sweeps() {
     }
 }
 
-/// Issue #13: a fit that panics does not take the node down. With the test hook
+/// A fit that panics does not take the node down. With the test hook
 /// (`LIDAR_UPSAMPLER_FAULT_INJECTION=panic_every_nth_fit:3`, src/ros/fault_injection.rs) every third fit
 /// panics while the 5 Hz PandaSet bag plays: each panic is counted as a failed fit and reported (`/diagnostics`
 /// WARN "… fits failed since the last report (… the model panicked: …)", ERROR while the last job failed), the

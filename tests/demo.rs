@@ -79,7 +79,7 @@ fn a_short_demo_writes_the_bag_the_picture_and_the_summary() {
 
 /// The default demo is the real-time NeuroGauss (`config/realtime.yaml`, built in), and it beats copy-nearest and
 /// rigid ego-motion on every point and above the ground: the simulated vehicles move 0.4–1.2 m a sweep, as
-/// wholes (`src/model/dynamic/objects.rs`). README: 0.0311 / 0.1178 against rigid's 0.0326 / 0.1231.
+/// wholes (`src/model/dynamic/objects.rs`).
 #[test]
 fn the_default_demo_shows_the_real_time_neurogauss_beating_both_baselines() {
     let tmp = tempfile::tempdir().unwrap();

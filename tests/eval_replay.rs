@@ -203,8 +203,8 @@ fn with_and_without(
 
 /// The ground re-cast (`src/model/assembly/ground_rays.rs`) on a raw scan: KITTI-360's Velodyne sweeps, every other one
 /// withheld, rigid ego-motion from registration. Putting the ground points back on the rings the sensor draws at
-/// t must raise the F-score in every interval and clearly on average, and lower the mean Chamfer distance (first
-/// 12 intervals: F 0.803 → 0.842, CD 0.0721 → 0.0678; all 24: F 0.814 → 0.852, CD 0.0597 → 0.0556, README).
+/// t must raise the F-score in every interval and by more than 0.03 on average, and lower the mean Chamfer
+/// distance.
 #[test]
 fn ground_rays_put_kitti_ground_rings_where_the_sensor_draws_them() {
     let (with, without) = with_and_without(
@@ -232,8 +232,7 @@ fn ground_rays_put_kitti_ground_rings_where_the_sensor_draws_them() {
 
 /// Moving objects as wholes (`src/model/dynamic/objects.rs`) in the real-time NeuroGauss, on PandaSet at 5 Hz (all
 /// 19 withheld sweeps; ego-motion from the bag's `/tf`). With it the above-ground Chamfer distance falls in at
-/// least 17 intervals (all 19 when measured), the mean by a tenth, and the all-point CD and F-score follow (README,
-/// measured before the far field was rendered: CD 0.0745 → 0.0699, F 0.902 → 0.914, above ground 0.0758 → 0.0675).
+/// least 17 intervals, the mean by more than a twentieth, and the all-point CD and F-score follow.
 #[test]
 fn objects_that_moved_move_as_wholes_on_pandaset() {
     let (with, without) =
@@ -259,9 +258,8 @@ fn objects_that_moved_move_as_wholes_on_pandaset() {
 /// The far field rendered along the sensor's own rays (`render_far`) in the rigid default, on PandaSet at 5 Hz
 /// (all 19 withheld sweeps). While the ego car stands (withheld sweeps 1–27) a moved sweep's far samples already
 /// lie on the rays and little changes; once it drives (29–37) they sit between them, and rendering raises the
-/// F-score in each of those five intervals, the CD no worse. Measured with the 3-neighbour blend (README): standing
-/// −0.0013…+0.0001, driving +0.005…+0.034, mean 0.906 → 0.910 (with the one-neighbour blend it was 0.902 → 0.907,
-/// and 27 gained too).
+/// F-score in each of those five intervals by more than 0.004, the standing ones move by less than 0.002, and the
+/// CD is no worse.
 #[test]
 fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
     let (with, without) =
@@ -274,7 +272,7 @@ fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
         if a["truth_index"].as_u64().unwrap() >= 29 {
             assert!(f_on > f_off + 0.004, "interval {}: F {f_off} → {f_on}", a["truth_index"]);
         } else {
-            // Standing: the moved far samples already lie on the rays (measured: under 0.0014 either way).
+            // Standing: the moved far samples already lie on the rays.
             assert!((f_on - f_off).abs() < 0.002, "interval {}: F {f_off} → {f_on}", a["truth_index"]);
         }
     }
@@ -288,8 +286,7 @@ fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
 /// default, against its nearest point alone, on PandaSet at 5 Hz (all 19 withheld sweeps). Once the ego car
 /// drives (withheld sweeps 25–37) the two sweeps sample each surface at different spots, and a point moved
 /// towards one sample of the other lands off the surface the sensor sees at t: there the F-score rises in each
-/// interval (measured +0.0045…+0.012), and the CD falls in nearly every interval (18 of 19; mean 0.0762 → 0.0755,
-/// F 0.907 → 0.910, README).
+/// interval, and the CD falls in nearly every interval.
 #[test]
 fn the_blend_moves_towards_the_other_sweeps_surface_not_one_sample_on_pandaset() {
     let dir = tempfile::tempdir().unwrap();

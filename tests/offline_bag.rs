@@ -241,8 +241,7 @@ fn trigger_mode_puts_one_sweep_at_each_camera_stamp() {
     let expected: Vec<i64> =
         offsets_ms.iter().map(|ms| sweeps[0] + ms * 1_000_000).filter(|&t| t >= sweeps[0] && t < last).collect();
     assert_eq!(report.synthetic_stamps_ns, expected);
-    // Outside the recording: the one before the first sweep and the one after the last (issue #13: the one after
-    // used to be left uncounted).
+    // Outside the recording: the one before the first sweep and the one after the last, both counted.
     assert_eq!((report.triggers, report.triggers_dropped), (6, 2));
     let written = BagReader::open(&out).unwrap();
     assert_eq!(written.topic("/lidar/at_camera").unwrap().message_count, expected.len() as u64);

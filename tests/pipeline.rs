@@ -100,7 +100,7 @@ fn triggers_get_one_sweep_each_inside_filled_intervals() {
     assert_eq!(engine.queued_triggers(), 0);
 }
 
-/// Issue #13: the trigger queue is bounded. A camera publishing while no LiDAR does keeps only the newest
+/// The trigger queue is bounded. A camera publishing while no LiDAR does keeps only the newest
 /// `queue_depth` stamps (the rest counted as overflow); once sweeps arrive, a stamp further than `span_s` from
 /// the newest sweep is refused and counted, and the stamps kept are still served.
 #[test]
@@ -283,7 +283,7 @@ impl lidar_upsampler::model::SceneModel for PredictionPanics {
     }
 }
 
-/// Issue #13: a prediction that panics half-way through a job (after the job had made a sweep and released real
+/// A prediction that panics half-way through a job (after the job had made a sweep and released real
 /// ones), or in `finish`'s trailing interval, loses nothing: what was made and the real sweeps up to the
 /// interval's end come out with the next call.
 #[test]

@@ -103,7 +103,7 @@ fn kitti_beams(scan: &Cloud) -> Vec<u16> {
 }
 
 /// The scan with its real beams in two fields: `ring`, which the engine keeps true, and `laser`, a name it does
-/// not know and carries as it is (what every field used to get).
+/// not know and carries as it is.
 fn with_rings(scan: &Cloud) -> Cloud {
     let beams = kitti_beams(scan);
     let mut attributes = scan.attributes.clone();

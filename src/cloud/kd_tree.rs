@@ -8,22 +8,15 @@
 //! plane is nearer than the best point found. Every split leaves each side at least [`MIN_SHARE`] of its points,
 //! which bounds the depth, so the query's explicit stack is fixed-size and nothing recurses.
 //!
-//! Why not kiddo (the dependency this replaced): on PandaSet sweeps (106k points, queries from the neighbouring
-//! sweep) its `ImmutableKdTree` answered a nearest-point query in ~0.5–0.6 µs and this tree in ~0.27–0.31 µs,
-//! and 2× on a 6k-point ICP target too; nearest-neighbour queries were over half of a real-time window's CPU
-//! time (blend, ICP, the moving-point test, object registration). kiddo built faster (11 against 17 ms for 106k
-//! points); the build here splits its two halves in parallel from [`PARALLEL_BUILD`] points up.
-//!
-//! The blocks (2026-12-17, one thread, real PandaSet sweep pairs, 106k queries, medians of 9; against the
-//! row-per-point layout with 16-point leaves that came before): nearest point 27.5 → 26.3 ms (standing) and
-//! 35.7 → 31.0 ms (driving), three nearest 63.1 → 61.0 and 68.5 → 64.5 ms, build 15.7 → 13.3 ms. With
-//! 16-point blocks the nearest-point query was slower than before (the descent, not the leaf scan, is most of a
-//! query), with 64 the three-nearest one.
+//! Why not kiddo: on LiDAR sweeps its `ImmutableKdTree` answers a nearest-point query about half as fast as this
+//! tree, and nearest-neighbour queries are most of a real-time window's CPU time (blend, ICP, the moving-point
+//! test, object registration). kiddo builds faster; the build here splits its two halves in parallel from
+//! [`PARALLEL_BUILD`] points up. Leaves as coordinate blocks answer faster than one row per point
+//! (`cargo bench --bench neighbors` measures build and queries at a sweep's size).
 
 use std::cmp::Ordering;
 
-/// Most points in a leaf, a power of two (32 measured fastest of 16, 32, 64 with the blocks; 16 of 6, 8, 12,
-/// 16 with one row per point).
+/// Most points in a leaf, a power of two (the fastest of 16, 32 and 64 with the blocks).
 pub const LEAF: usize = 32;
 /// Nodes with at least this many points build their two halves in parallel.
 pub const PARALLEL_BUILD: usize = 16_384;

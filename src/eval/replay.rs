@@ -1,4 +1,4 @@
-//! The replay protocol (README, "Accuracy at full resolution"), the product's own measure: keep every K-th sweep of a real recording as
+//! The replay protocol (docs/evaluation.md, "The replay protocol"), the product's own measure: keep every K-th sweep of a real recording as
 //! input, upsample it with the engine exactly as the node and `bag` run it, and score every synthetic sweep that
 //! lands on a withheld sweep's stamp against that withheld sweep at full resolution, next to the two real input
 //! sweeps around it.

@@ -1,4 +1,4 @@
-//! Scores between point clouds with the papers' definitions (README, "Accuracy"): Chamfer distance on k-d tree nearest
+//! Scores between point clouds with the papers' definitions (docs/evaluation.md, "The papers' protocol"): Chamfer distance on k-d tree nearest
 //! neighbours (`cloud::NearestNeighbors`), the approximate-matching EMD of Fan et al., and the per-frame score the evaluation reports.
 
 mod chamfer;

@@ -1,4 +1,4 @@
-//! The replay protocol's per-sweep scores (README, "Accuracy at full resolution"): Chamfer on every point, Chamfer above the ground, and the
+//! The replay protocol's per-sweep scores (docs/evaluation.md, "The replay protocol"): Chamfer on every point, Chamfer above the ground, and the
 //! F-score at a distance threshold, all at full resolution, computed from one pair of k-d trees; beside them the
 //! Chamfer distance with each point's squared distance capped at [`CD_CAP`].
 //!

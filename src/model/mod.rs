@@ -139,9 +139,9 @@ impl WindowTimes {
 
     /// The interval's sweep nearer to `stamp`, the other one, and the other one's share of the time between them
     /// (0 ≤ weight ≤ ½). A stamp within [`MIDPOINT_TIE`] of the interval from its midpoint is a tie and goes to
-    /// the earlier sweep: recorded stamps jitter (PandaSet by up to 0.015 ms), and a midpoint sweep must not
-    /// switch sources from one interval to the next with the jitter's sign. On PandaSet the earlier sweep is the
-    /// better source (copying it scores CD 0.0865 against the later one's 0.0976 at ×2).
+    /// the earlier sweep: recorded stamps jitter by microseconds, and a midpoint sweep must not switch sources
+    /// from one interval to the next with the jitter's sign. The earlier sweep is the better source on the shared
+    /// recordings (copying it scores a lower CD than copying the later one).
     pub fn nearer_end(&self, stamp: Time) -> (usize, usize, f64) {
         let (a, s) = self.bracket(stamp);
         if s <= 0.5 + MIDPOINT_TIE {

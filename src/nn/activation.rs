@@ -2,7 +2,7 @@
 //!
 //! Every backward here reads `y = f(x)` rather than `x`, so a layer keeps one buffer per activation. ReLU and
 //! LeakyReLU derive their mask from the sign of `y` (valid for slopes ≥ 0) and apply it arithmetically: the masks stay
-//! branchless, which matters (a branchy ReLU backward measured 2× slower).
+//! branchless, which matters: a branchy ReLU backward is much slower.
 
 /// An elementwise nonlinearity.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -155,7 +155,7 @@ mod tests {
         assert_piecewise_gradient_close("square", &[2.0], &estimates, Tolerance::F32);
     }
 
-    /// Issue #13: under the old absolute floor of 2e-3 a gradient of zeros passed for f = 1e-3 · Σ x².
+    /// An absolute floor of 2e-3 would pass a gradient of zeros for f = 1e-3 · Σ x²; the tolerance must not.
     #[test]
     fn a_zero_gradient_fails_where_the_true_gradient_is_small() {
         let mut x = vec![0.5f32, -0.75, 1.0];

@@ -1,5 +1,5 @@
 //! One window's fit of the NeuralPCI field, hand-written core against candle (CPU, autograd), at the real-time
-//! size (W = 32, 1024 points per sweep, 3 steps) and at the size the core was first chosen at (W = 128, 8192
+//! size (W = 32, 1024 points per sweep, 3 steps) and at the paper's size (W = 128, 8192
 //! points, 1 step). A step is what the engine's fitting loop does: both middle frames, each encoded once and
 //! warped to the four frame times (8 passes), a loss per pass, backward, one Adam step. The loss is Σ‖flow‖²/N
 //! (the Chamfer terms cost the same in both and are left out). Prints one JSON line per size: medians in ms.

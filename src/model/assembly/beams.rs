@@ -14,9 +14,9 @@
 //! (rad·m, the laser's vertical offset) shared by all sectors. A point names the beam whose fitted elevation at
 //! the point's azimuth and range is nearest its own; a point between two beams (on no ray) names the nearer.
 //!
-//! Measured on the KITTI-360 bag (HDL-64E; beams from the scan order): a scan's real points get their own beam
-//! from the fit to the scan before it for 99.2 % of the points (12 sectors; 36: 99.0 %; one elevation per beam,
-//! no range term: 51.7 %; the nearest real ray in angle: 82.4 %).
+//! On the KITTI-360 bag (HDL-64E; beams from the scan order) nearly every real point gets its own beam from the
+//! fit to the scan before it (the test pins the share); one elevation per beam without the range term, or the
+//! nearest real ray in angle, name far fewer right, and more sectors than 12 gain nothing.
 
 use std::collections::HashMap;
 

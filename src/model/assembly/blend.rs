@@ -11,32 +11,20 @@
 //! appeared or was occluded) and takes no part; a point whose nearest neighbour is that far stays where it is.
 //! The output keeps the nearer sweep's points, order and attributes: a real sensor's scan pattern and count.
 //!
-//! The radius was measured with `tests/interpolation.rs` (PandaSet at 5 Hz, rigid ego-motion, midpoint sweeps
-//! against the withheld ones, mean Chamfer m² over 19 intervals; previous neighbour 0.0865, next 0.0976):
-//! off 0.0865 (closer than both neighbours in 4 of 19), 0.25 m 0.0859 (10), 0.5 m 0.0842 (10), 1 m 0.0817 (11),
-//! 2 m 0.0780 (12), 10 m 0.0780 (12). Sparse far returns have their nearest neighbour a metre or more away on
-//! the same surface, so small radii leave them alone; 2 m is the default, the gain beyond it is nil and
-//! a larger gate would pair distinct objects.
-//!
-//! The neighbours, on the replay protocol (`eval --protocol replay`, full resolution, CD m² / F@0.1 m), one → three:
-//! `realtime.yaml` PandaSet ×2 0.0696 / 0.918 → 0.0691 / 0.921, ×3 0.0899 / 0.905 → 0.0896 / 0.907, KITTI-360 ×2
-//! 0.0558 / 0.852 → 0.0555 / 0.854; `default.yaml` (rigid) PandaSet ×2 0.0762 / 0.907 → 0.0755 / 0.910,
-//! KITTI-360 ×2 0.0557 / 0.852 → 0.0554 / 0.855. Two neighbours gain three quarters of that, four or six no
-//! more than three; weights 1 / (d + 0.05) instead of the inverse square gain half; the softening 0.01–0.05 m is
-//! even. Each config's own model uses three (`default.yaml`'s rigid, `realtime.yaml`'s and `quality.yaml`'s
-//! NeuroGauss); the code default stays 1, as the paper-protocol tables were measured. One search per point
-//! answers both cases ([`NearestNeighbors::nearest_or_few`]): on a PandaSet sweep pair (106k points, one thread)
-//! it costs 33 ms standing and 52 ms driving, against 38 and 76 ms for a nearest-point search followed by a
-//! 3-nearest one where needed, and 26 / 31 ms for the nearest point alone.
+//! The radius (2 m) is where the replay scores stop improving: sparse far returns have their nearest neighbour a
+//! metre or more away on the same surface, and a larger gate would pair distinct objects. Three neighbours score
+//! better than one on every shared recording; more than three add nothing. One search per point answers both
+//! cases ([`NearestNeighbors::nearest_or_few`]), cheaper than a nearest-point search followed by a few-nearest
+//! one (docs/design.md, "Assembly").
 
 use crate::cloud::NearestNeighbors;
 use crate::schema::{above, count, settings, switch};
 
 /// Softening (m) of the inverse-square weights: neighbours nearer than this weigh about the same.
 pub const SOFTENING: f32 = 0.05;
-/// A nearest neighbour this close (m; the sensors' range noise is 2–3 cm) is the same sample of the surface: the
-/// point moves towards it alone, and the search ends at the nearest point (replay PandaSet ×2: the same F and CD
-/// as searching the neighbours of every point, 0.03 m; 0.06 m: F −0.0002; 0.1 m: −0.001).
+/// A nearest neighbour this close (m; within the sensors' range noise) is the same sample of the surface: the
+/// point moves towards it alone, and the search ends at the nearest point. Within this radius the replay scores
+/// equal those of searching the neighbours of every point; wider radii lose F-score.
 pub const SAME_SAMPLE: f32 = 0.03;
 /// Most neighbours a blended point may move towards (`blend_towards` has one arm per count).
 pub const MAX_NEIGHBORS: usize = 4;

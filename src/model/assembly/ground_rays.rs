@@ -21,11 +21,9 @@
 //! centimetre of plane error is metres of range) and no farther than [`GroundRaysConfig::max_shift`] from where
 //! the point was, and the cell it lands in has a plane too (which is then used for a second, final intersection).
 //!
-//! Measured on the replay protocol (every other sweep withheld, full resolution, rigid ego-motion, 0.5 m cells):
-//! KITTI-360 CD 0.0597 → 0.0556 m², F@0.1 m 0.814 → 0.852 (1 m cells: F 0.839; planes from the nearer sweep
-//! alone: 0.843); PandaSet (deskewed in the world frame, then moved into each sweep's frame: its points do not
-//! start at the origin) 0.0763 / 0.902 unchanged (0.2 % re-cast), where the same re-cast without the incidence
-//! gate loses (0.0831 / 0.867).
+//! On raw scans the re-cast is the largest single gain in F-score at 0.1 m; 0.5 m cells beat 1 m cells, and planes
+//! from both sweeps beat planes from the nearer one. On deskewed clouds the incidence gate leaves almost every
+//! point alone, where re-casting without it loses (docs/design.md, "Assembly").
 
 use rayon::prelude::*;
 

@@ -57,8 +57,7 @@ pub const RANGE_SHARE: f32 = 0.02;
 /// Most objects registered per sweep pair and direction (those with the most changed voxels; PandaSet has 15–25).
 pub const MAX_CANDIDATES: usize = 64;
 /// Fewest changed voxels that make an object a candidate: one or two are mostly a parked car's or a tree's ring
-/// samples falling differently (on the replay at 1 and 2 the scores were the same, and the registrations cost
-/// ~16 ms of CPU in a 200 ms window).
+/// samples falling differently (1 or 2 score the same on the replay, and their registrations cost CPU).
 pub const MIN_CHANGED_VOXELS: usize = 3;
 /// Fewest points of an object worth registering.
 pub const MIN_OBJECT_POINTS: usize = 20;

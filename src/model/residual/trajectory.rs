@@ -5,13 +5,9 @@
 //! Why: a flow network's displacement at t_dst is only as good as its fit, and between the frame times nothing
 //! pins it down; the real sweeps do pin the frame times. Snapping replaces the network's residual error at each
 //! frame time by a real measurement, and the cubic (Lagrange, through the frames' actual times) uses all four
-//! sweeps, so an accelerating limb follows a curve, not a chord. Measured on DHB swing (all 35 windows, the same
-//! NeuroGauss fits: M = 64, 300 iterations; CD ×10³, scored on the fits' flows saved from `eval`): the network at
-//! t 0.656, the blend 0.628, a cubic through the network's own positions at the frame times 0.483, snapped with
-//! the approximate EMD match 0.446 (`eval` itself: 0.446, EMD 1.437 against the blend's 2.482), with an exact
-//! assignment (Hungarian) 0.433, with the nearest point 0.447; a chord between the two snapped middle positions
-//! 0.624. With exact correspondences (DHB's point indices, which no model here uses) the chord scores 0.522 and
-//! the cubic 0.257: the curve matters as much as the matching.
+//! sweeps, so an accelerating limb follows a curve, not a chord. On DHB (the same NeuroGauss fits scored every
+//! way) the snapped cubic beats the network at t, the blend and a chord between the snapped positions, and an
+//! exact assignment gains little over the approximate match: the curve matters as much as the matching.
 //!
 //! Snapping: `approx_match` takes a point's partner in the approximate EMD match (its match-weighted mean): one to
 //! one, so two points do not collapse onto one real point; it costs O(n·m) and suits object-scale clouds.
@@ -20,11 +16,9 @@
 //! flow put the point is another surface (occlusion, a point the other sweep did not see): the flow's position is
 //! kept.
 //!
-//! On LiDAR (PandaSet, 7 windows subsampled to 8192 points, NeuroGauss W=128, 100 iterations; CD m² / EMD) the
-//! trajectory snapped with the approximate match scores 0.5134 / 98.63, with the nearest point 0.5131 / 99.67,
-//! against `blended` 0.5133 / 99.23: the nearest point of a ring-patterned sweep is often on another ring, and
-//! the one-to-one match avoids that. A full-resolution sweep is too large for the match, so the node's default
-//! stays `blended`.
+//! On LiDAR subsampled to 8192 points the trajectory scores as the blend does (the nearest point of a
+//! ring-patterned sweep is often on another ring; the one-to-one match avoids that), and a full-resolution sweep
+//! is too large for the match, so the node's default is `blended`.
 
 use serde::{Deserialize, Serialize};
 
@@ -33,8 +27,8 @@ use crate::metrics::approx_match;
 use crate::schema::{above, one_of, serde_fields, settings, switch};
 
 /// Frames up to this size are snapped with the approximate EMD match under [`Snap::Auto`] (its ten rounds each
-/// evaluate all n·m distances three times: about 2 s per frame at 8192 points on two cores, measured as the
-/// extra wall time of a PandaSet `eval`). Full-resolution LiDAR sweeps are far above it and use `nearest`.
+/// evaluate all n·m distances three times: seconds per frame at this size). Full-resolution LiDAR sweeps are far
+/// above it and use `nearest`.
 pub const APPROX_MATCH_MAX_POINTS: usize = 8192;
 
 /// How a flowed point is snapped onto a real sweep.

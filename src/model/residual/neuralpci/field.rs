@@ -315,7 +315,7 @@ mod tests {
         assert_piecewise_gradient_close("NeuralPCI params", &analytic, &numeric, Tolerance::F32);
 
         // The points' gradient is ~1e-5 here, where the f32 forward pass's rounding turns a 1e-3 step's
-        // differences into noise (the old absolute floor of 2e-3 passed any answer, zeros included). A 2e-2 step
+        // differences into noise (an absolute floor of 2e-3 would pass any answer, zeros included). A 2e-2 step
         // resolves it to about 10 % of the largest entry; the tolerance says so, and still fails a zero gradient.
         let mut flat = pts.as_flattened().to_vec();
         let numeric = numeric_gradient_piecewise(&mut flat, 2e-2, |v| {

@@ -5,7 +5,7 @@
 //! `α_im = softmax_m(q_i·k_m/√d + ln w_im)`, `fused_i = h_i + (Σ_m α_im v_m) W_o + b_o`. The `ln w` bias makes the
 //! attention start as the assignment pooling and learn where to look beyond it; the residual form keeps the
 //! field's latent intact when the geometric branch carries nothing. One head: with d = 32 and M ≤ 64 more heads
-//! would split an already small key space (a decision, not measured against alternatives yet). With attention off
+//! would split an already small key space (a decision, not measured against alternatives). With attention off
 //! (the ablation), `α = w`: plain assignment-weighted pooling of the values (`g_i = Σ_m w_im v_m`).
 //!
 //! `q` depends only on the frame, so it is computed in `begin_frame` and its gradient summed over the frame's
