@@ -322,3 +322,120 @@ fn the_blend_moves_towards_the_other_sweeps_surface_not_one_sample_on_pandaset()
     );
     assert!(value(&three, "cd_mean") < value(&nearest, "cd_mean"), "CD {} → {}", nearest["cd_mean"], three["cd_mean"]);
 }
+
+const FORECAST_SCRIPT: &str = r#"
+import json, sys
+import numpy as np
+from scipy.spatial import cKDTree
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+bag, topic, report_path, sweeps = sys.argv[1:5]
+report = json.load(open(report_path))
+ts = get_typestore(Stores.ROS2_HUMBLE)
+clouds, stamps = [], []
+with Reader(bag) as reader:
+    conns = [c for c in reader.connections if c.topic == topic]
+    for conn, _, raw in reader.messages(connections=conns):
+        m = ts.deserialize_cdr(raw, conn.msgtype)
+        off = {f.name: f.offset for f in m.fields}
+        data = np.frombuffer(bytes(m.data), dtype=np.uint8).reshape(-1, m.point_step)
+        xyz = np.stack([data[:, off[a]:off[a] + 4].copy().view('<f4')[:, 0] for a in 'xyz'], axis=1)
+        clouds.append(xyz.astype(np.float64))
+        stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+
+def scores(pred, truth):
+    tp, tt = cKDTree(pred), cKDTree(truth)
+    d_pt, _ = tt.query(pred)
+    d_tp, _ = tp.query(truth)
+    cd = np.mean(d_pt ** 2) + np.mean(d_tp ** 2)
+    p, r = np.mean(d_pt <= 0.1), np.mean(d_tp <= 0.1)
+    f = 2 * p * r / (p + r) if p + r > 0 else 0.0
+    capped = np.mean(np.minimum(d_pt ** 2, 1.0)) + np.mean(np.minimum(d_tp ** 2, 1.0))
+    return cd, f, capped
+
+def above(points, g):
+    return points[points[:, 2] > g + 0.3]
+
+k = report['factor']
+out = []
+for s in report['per_interval']:
+    i = s['truth_index']
+    truth = clouds[i]
+    near = truth[np.hypot(truth[:, 0], truth[:, 1]) <= 20.0][:, 2]
+    zs = np.sort(near)
+    g = zs[max(int(np.ceil(0.05 * len(zs))), 1) - 1]
+    # The newest input strictly before the forecast sweep: the last multiple of k below i.
+    last = (i - 1) - (i - 1) % k
+    row = {'truth_index': i, 'last_index': last, 'horizon_s': (stamps[i] - stamps[last]) * 1e-9}
+    for name, pred in [('', np.load(f'{sweeps}/forecast_{i}.npy')), ('_last', clouds[last]),
+                       ('_ego', np.load(f'{sweeps}/ego_{i}.npy'))]:
+        pred = pred.astype(np.float64)
+        cd, f, capped = scores(pred, truth)
+        cd_obj, _, _ = scores(above(pred, g), above(truth, g))
+        row['cd' + name], row['f10' + name], row['cd_obj' + name], row['cd_capped' + name] = cd, f, cd_obj, capped
+    out.append(row)
+print(json.dumps(out))
+"#;
+
+/// `eval --protocol forecast` against the same independent computation: each forecast sweep and ego-only sweep
+/// the CLI scored, copy-last's sweep (the newest input before the forecast stamp) and the withheld sweep are
+/// scored again in Python, and the report's means are the means of its intervals. At factor 2 every withheld
+/// sweep is one period after the newest input, never before it.
+#[test]
+fn forecast_scores_agree_with_scipy() {
+    let dir = tempfile::tempdir().unwrap();
+    let (report_path, sweeps) = (dir.path().join("forecast.json"), dir.path().join("sweeps"));
+    let bag = common::data("pandaset-002");
+    let (bag_arg, report_arg, saved) = (bag.to_str().unwrap(), report_path.to_str().unwrap(), sweeps.to_str().unwrap());
+    let output = common::lidar_upsampler(&[
+        "eval",
+        "--bag",
+        bag_arg,
+        "--topic",
+        "/pandar64/points",
+        "--protocol",
+        "forecast",
+        "--factor",
+        "2",
+        "--config",
+        "realtime",
+        "--intervals",
+        "3",
+        "--json",
+        report_arg,
+        "--save-sweeps",
+        saved,
+    ]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_path).unwrap()).unwrap();
+    assert_eq!(report["protocol"], "forecast");
+    assert_eq!(report["intervals"], 3);
+    assert_eq!(report["unmatched"], 0);
+    let ours = report["per_interval"].as_array().unwrap();
+    // Inputs 0, 2, 4, 6 make the first window: its forecast is sweep 7, then 9 and 11.
+    assert_eq!(ours.iter().map(|s| s["truth_index"].as_u64().unwrap()).collect::<Vec<_>>(), vec![7, 9, 11]);
+    let theirs = common::run_python(FORECAST_SCRIPT, &[bag_arg, "/pandar64/points", report_arg, saved]);
+    let theirs = theirs.as_array().unwrap();
+    assert_eq!(theirs.len(), ours.len());
+    for (a, b) in ours.iter().zip(theirs) {
+        assert_eq!(a["last_index"], b["last_index"]);
+        let horizon = a["horizon_s"].as_f64().unwrap();
+        assert!((horizon - b["horizon_s"].as_f64().unwrap()).abs() < 1e-9 && horizon > 0.05, "{horizon}");
+        for key in ["cd", "cd_obj", "f10", "cd_capped"]
+            .iter()
+            .flat_map(|k| [k.to_string(), format!("{k}_last"), format!("{k}_ego")])
+        {
+            let key = key.as_str();
+            let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
+            assert!((x - y).abs() <= 1e-4 * y.abs().max(1e-3), "sweep {}: {key} ours {x}, scipy {y}", a["truth_index"]);
+        }
+        assert_eq!(a["wins"].as_bool(), Some(a["cd"].as_f64() < a["cd_last"].as_f64()));
+    }
+    let mean = |key: &str| ours.iter().map(|s| s[key].as_f64().unwrap()).sum::<f64>() / ours.len() as f64;
+    for key in
+        ["cd", "f10", "cd_obj", "cd_last", "f10_last", "cd_obj_last", "cd_ego", "f10_ego", "cd_obj_ego", "horizon_s"]
+    {
+        assert!((report[format!("{key}_mean")].as_f64().unwrap() - mean(key)).abs() < 1e-12, "{key}_mean");
+    }
+}

@@ -23,7 +23,7 @@ fn midpoint_scores(settings: ModelSettings) -> Vec<(f64, f64, f64)> {
         bag.messages(&[TOPIC]).unwrap().map(|m| decode(&m.unwrap().point_cloud2().unwrap()).unwrap().0).collect();
     let inputs: Vec<&Cloud> = all.iter().step_by(2).collect();
     let mut engine = Upsampler::new(UpsamplerConfig {
-        window: WindowConfig { interval: Interval::Middle, max_gap_s: 0.5 },
+        window: WindowConfig { interval: Interval::Middle, max_gap_s: 0.5, ..Default::default() },
         model: ModelConfig { kind: ModelKind::Rigid, settings },
         schedule: Schedule::Factor(2),
         output: OutputConfig { publish_originals: false, fill_edges: true },

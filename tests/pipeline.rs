@@ -309,3 +309,56 @@ fn a_panicking_prediction_loses_no_sweep_mid_job_or_at_the_end() {
     assert_strictly_increasing(&out);
     assert_eq!(engine.stats().fits_failed, 2);
 }
+
+/// Forecast mode, factor 2 with the real sweeps republished: after each window's newest sweep, one synthetic
+/// sweep half a period ahead, out before the next real sweep exists; copy-nearest forecasts copy the newest.
+#[test]
+fn forecast_mode_puts_each_synthetic_sweep_after_the_newest_real_one() {
+    let mut engine = Upsampler::new(config(Schedule::Factor(2), Interval::Forecast, true, true));
+    let mut out = Vec::new();
+    for i in 0..8 {
+        let made = engine.push_sweep(sweep(i)).unwrap();
+        // Everything a sweep releases lies at or after it: nothing waits for the next one.
+        if i >= 3 {
+            assert_eq!(stamps_ms(&made, OutputKind::Synthetic), vec![i * 100 + 50], "after sweep {i}");
+            let forecast = made.iter().find(|o| o.kind == OutputKind::Synthetic).unwrap();
+            assert_eq!(forecast.cloud.xyz, vec![[10.0 + i as f32, 0.0, 0.0]], "copies the newest sweep");
+        }
+        out.extend(made);
+    }
+    out.extend(engine.finish().unwrap());
+    assert_strictly_increasing(&out);
+    assert_eq!(stamps_ms(&out, OutputKind::Original), (0..8).map(|i| i * 100).collect::<Vec<_>>());
+    assert_eq!(stamps_ms(&out, OutputKind::Synthetic), (3..8).map(|i| i * 100 + 50).collect::<Vec<_>>());
+}
+
+/// Forecast with a trigger schedule: a trigger after the newest sweep is answered at once from the fitted
+/// window, without a later sweep; one beyond the horizon waits and is answered by the next window (from inside
+/// it) rather than lost; one at or before the sweep before the newest is late.
+#[test]
+fn forecast_answers_a_trigger_after_the_newest_sweep_at_once() {
+    let mut engine = Upsampler::new(config(Schedule::Trigger, Interval::Forecast, false, false));
+    for i in 0..4 {
+        assert!(engine.push_sweep(sweep(i)).unwrap().is_empty());
+    }
+    assert!(!engine.has_pending(), "nothing asked yet");
+    let at = |ms: i64| Time::from_nanos(ms * 1_000_000);
+    engine.accept_trigger(at(333));
+    assert!(engine.has_pending(), "a trigger inside the horizon is work now");
+    let answered = engine.run_pending().unwrap();
+    assert_eq!(stamps_ms(&answered, OutputKind::Synthetic), vec![333]);
+    assert_eq!(answered[0].cloud.xyz, vec![[13.0, 0.0, 0.0]]);
+    // The horizon is one period and a quarter: 300 + 125 ms.
+    engine.accept_trigger(at(425));
+    engine.accept_trigger(at(430));
+    assert_eq!(stamps_ms(&engine.run_pending().unwrap(), OutputKind::Synthetic), vec![425]);
+    assert!(!engine.has_pending(), "430 ms lies beyond the horizon");
+    // The next sweep comes late (at 440 ms): its window answers 430 from inside (nearest: the sweep at 440).
+    let late = Cloud::from_xyz("lidar", at(440), vec![[14.0, 0.0, 0.0]]);
+    let out = engine.push_sweep(late).unwrap();
+    assert_eq!(stamps_ms(&out, OutputKind::Synthetic), vec![430]);
+    assert_eq!(out[0].cloud.xyz, vec![[14.0, 0.0, 0.0]]);
+    assert_eq!(engine.stats().triggers_dropped, 0);
+    engine.accept_trigger(at(420));
+    assert_eq!(engine.stats().triggers_dropped, 1, "at or before the last output: late");
+}

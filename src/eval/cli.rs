@@ -1,12 +1,13 @@
 //! The `eval` subcommand's command line. The replay protocol is the default (is it good on my recording?); the
-//! papers' protocol scores subsampled windows as the papers do. `--config` is the node's params file in both: its
+//! forecast protocol scores sweeps predicted ahead of the newest input; the papers' protocol scores subsampled
+//! windows as the papers do. `--config` is the node's params file in both: its
 //! `model` is the model unless `--model` says otherwise. A flag the chosen protocol does not use is refused.
 
 use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::{evaluate, load_bag, load_dhb, replay, EvalOptions, ReplayOptions};
+use super::{evaluate, forecast, load_bag, load_dhb, replay, EvalOptions, ForecastOptions, ReplayOptions};
 use crate::model::ModelKind;
 use crate::params_file::read_engine_config;
 use crate::pipeline::UpsamplerConfig;
@@ -23,9 +24,10 @@ pub struct EvalArgs {
     /// Paper protocol only: a DHB sequence, float32 `.npy` of shape [frames, points, 3].
     #[arg(long, conflicts_with = "bag")]
     pub dhb: Option<PathBuf>,
-    /// `replay` (every K-th sweep in, through the engine as `bag` runs it; the rest scored at full resolution)
-    /// or `paper` (the papers' windows: inputs i, i+4, i+8, i+12, truth i+5..i+7, subsampled).
-    #[arg(long, default_value = "replay", value_parser = ["replay", "paper"])]
+    /// `replay` (every K-th sweep in, through the engine as `bag` runs it; the rest scored at full resolution),
+    /// `forecast` (every K-th sweep in; each withheld one predicted from the inputs before it only) or `paper`
+    /// (the papers' windows: inputs i, i+4, i+8, i+12, truth i+5..i+7, subsampled).
+    #[arg(long, default_value = "replay", value_parser = ["replay", "forecast", "paper"])]
     pub protocol: String,
     /// The node's params file (config/*.yaml): the engine and model settings, and the model.
     #[arg(long)]
@@ -33,16 +35,17 @@ pub struct EvalArgs {
     /// The model (default: the params file's `model`, else rigid).
     #[arg(long, value_parser = crate::cli_args::model_kind())]
     pub model: Option<ModelKind>,
-    /// Replay: keep every K-th sweep as input (2: a 10 Hz recording at 5 Hz) [default: 2].
+    /// Replay, forecast: keep every K-th sweep as input (2: a 10 Hz recording at 5 Hz; forecast 1: each sweep
+    /// forecast from the four before it) [default: 2].
     #[arg(long)]
     pub factor: Option<usize>,
-    /// Replay: score only the first N withheld sweeps.
+    /// Replay, forecast: score only the first N withheld sweeps.
     #[arg(long)]
     pub intervals: Option<usize>,
-    /// Replay: write every scored synthetic sweep to this folder as `synthetic_<index>.npy` ([N, 3] float32).
+    /// Replay, forecast: write every scored synthetic sweep to this folder as `.npy` ([N, 3] float32).
     #[arg(long)]
     pub save_sweeps: Option<PathBuf>,
-    /// Replay: register the sweeps even where the bag's `/tf` gives the sensor's pose.
+    /// Replay, forecast: register the sweeps even where the bag's `/tf` gives the sensor's pose.
     #[arg(long)]
     pub ignore_tf: bool,
     /// Paper: leave out the first K windows.
@@ -70,7 +73,7 @@ pub struct UsageError(pub String);
 impl EvalArgs {
     /// The flags given that `protocol` does not use.
     fn foreign_flags(&self) -> Vec<&'static str> {
-        let replay_only = [
+        let replay_and_forecast = [
             ("--factor", self.factor.is_some()),
             ("--intervals", self.intervals.is_some()),
             ("--save-sweeps", self.save_sweeps.is_some()),
@@ -83,7 +86,10 @@ impl EvalArgs {
             ("--points", self.points.is_some()),
             ("--seed", self.seed.is_some()),
         ];
-        let foreign: &[(&'static str, bool)] = if self.protocol == "replay" { &paper_only } else { &replay_only };
+        let foreign: Vec<(&'static str, bool)> = match self.protocol.as_str() {
+            "replay" | "forecast" => paper_only.to_vec(),
+            _ => replay_and_forecast.to_vec(),
+        };
         foreign.iter().filter(|(_, given)| *given).map(|(flag, _)| *flag).collect()
     }
 
@@ -135,14 +141,29 @@ fn write_json(path: Option<&Path>, report: &impl serde::Serialize) -> anyhow::Re
 pub fn run_eval_command(args: &EvalArgs) -> anyhow::Result<()> {
     args.check()?;
     let engine = args.engine()?;
-    if args.protocol == "replay" {
-        let bag = args.bag.as_deref().expect("checked");
+    if args.protocol == "replay" || args.protocol == "forecast" {
+        let bag = args.bag.as_deref().ok_or_else(|| UsageError("--dhb is for --protocol paper only".into()))?;
         let sequence = load_bag(bag, args.topic.as_deref().expect("clap requires --topic"))?;
-        let options = ReplayOptions { factor: args.factor.unwrap_or(2), intervals: args.intervals };
         let poses = match (args.ignore_tf, sequence.frames.first()) {
             (false, Some(first)) => crate::bag::sensor_poses(&crate::bag::BagReader::open(bag)?, &first.frame_id)?,
             _ => Vec::new(),
         };
+        if args.protocol == "forecast" {
+            let options = ForecastOptions { factor: args.factor.unwrap_or(2), intervals: args.intervals };
+            let bar = progress_bar(&format!("forecast {}", engine.model.kind.name()));
+            let advance = |done: usize, total: usize| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            };
+            if let Some(dir) = &args.save_sweeps {
+                std::fs::create_dir_all(dir)?;
+            }
+            let report = forecast(&sequence, engine, &options, &poses, args.save_sweeps.as_deref(), advance)?;
+            bar.finish_and_clear();
+            print!("{}", report.table());
+            return write_json(args.json.as_deref(), &report);
+        }
+        let options = ReplayOptions { factor: args.factor.unwrap_or(2), intervals: args.intervals };
         let bar = progress_bar(&format!("replay {}", engine.model.kind.name()));
         if let Some(dir) = &args.save_sweeps {
             std::fs::create_dir_all(dir)?;
@@ -204,6 +225,9 @@ mod tests {
         assert_eq!(e.to_string(), "--points, --seed not used by --protocol replay (see `lidar_upsampler eval --help`)");
         let e = parse(&["--bag", "b", "--topic", "/t", "--protocol", "paper", "--factor", "2"]).check().unwrap_err();
         assert!(e.to_string().starts_with("--factor not used by --protocol paper"), "{e}");
+        parse(&["--bag", "b", "--topic", "/t", "--protocol", "forecast", "--factor", "1"]).check().unwrap();
+        let e = parse(&["--bag", "b", "--topic", "/t", "--protocol", "forecast", "--points", "9"]).check().unwrap_err();
+        assert!(e.to_string().starts_with("--points not used by --protocol forecast"), "{e}");
         parse(&["--dhb", "x.npy", "--protocol", "paper", "--windows", "2"]).check().unwrap();
         assert!(parse(&["--protocol", "paper"]).check().is_err(), "no input");
     }

@@ -3,6 +3,7 @@
 //! protocol ([`replay`]): the engine itself over every K-th sweep, scored at full resolution on the rest.
 
 pub mod cli;
+pub mod forecast;
 pub mod npy;
 pub mod protocol;
 pub mod replay;
@@ -15,6 +16,7 @@ use crate::bag::BagReader;
 use crate::cloud::{decode, Cloud, Time};
 use crate::metrics::{score, FrameScore};
 use crate::model::SceneModel;
+pub use forecast::{forecast, ForecastOptions, ForecastReport, ForecastScore};
 pub use protocol::{paper_windows, PaperWindow, Preparation, SkippedWindow};
 pub use replay::{replay, IntervalScore, ReplayOptions, ReplayReport};
 

@@ -239,7 +239,7 @@ fn interval_score(
 }
 
 /// The mean of the finite values (`NaN` for none).
-fn finite_mean(values: impl Iterator<Item = f64>) -> f64 {
+pub(super) fn finite_mean(values: impl Iterator<Item = f64>) -> f64 {
     let (sum, n) = values.filter(|v| v.is_finite()).fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
     if n == 0 {
         f64::NAN

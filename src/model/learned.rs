@@ -18,7 +18,7 @@ use nalgebra::Isometry3;
 
 use super::assembly::{Assembler, OtherSweep, Placed};
 use super::dynamic::{MovingPointsTest, ObjectMotionConfig, WindowObjects};
-use super::ego::{interpolate, transform_point, EgoMotion, EgoMotionConfig};
+use super::ego::{transform_point, EgoMotion, EgoMotionConfig};
 use super::residual::shared_flow::shared_flow;
 use super::residual::trajectory::{snap, Trajectories};
 use super::residual::{fit::optimizer, fit_network_with, FlowNetwork, ResidualConfig, SOURCES};
@@ -106,8 +106,13 @@ impl<N: FlowNetwork> LearnedModel<N> {
     fn warped_points(&mut self, source: usize, stamp: Time) -> Result<Vec<[f32; 3]>, ModelError> {
         let fitted = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         let frame_times = fitted.times.frame_times();
-        let (t_src, t_dst) = (frame_times[source] as f32, fitted.times.normalised(stamp) as f32);
         let points = common(&mut fitted.common, &fitted.sweeps, &fitted.poses, source);
+        if fitted.times.ahead(stamp) > 0.0 {
+            // A forecast: the residual is pinned only at the frame times, and neither asked beyond them nor
+            // continued from its last interval it forecasts better than nothing (docs/design.md, "Forecast").
+            return Ok(points.clone());
+        }
+        let (t_src, t_dst) = (frame_times[source] as f32, fitted.times.normalised(stamp) as f32);
         let network = &mut fitted.network;
         let gate = if self.ego_motion.enabled { self.residual.gate } else { 0.0 };
         let g2 = gate * gate;
@@ -143,8 +148,7 @@ impl<N: FlowNetwork> LearnedModel<N> {
     /// the frames around it; the identity without ego-motion).
     fn to_sensor_at(&self, stamp: Time) -> Result<Isometry3<f64>, ModelError> {
         let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
-        let (a, s) = fitted.times.bracket(stamp);
-        Ok(interpolate(&fitted.poses[a], &fitted.poses[a + 1], s).inverse())
+        Ok(fitted.times.pose_at(&fitted.poses, stamp).inverse())
     }
 
     /// Points of the common frame seen from the sensor at `stamp`.
@@ -275,7 +279,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
 
     fn predict(&mut self, stamp: Time) -> Result<Cloud, ModelError> {
         let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
-        fitted.times.check_inside(stamp)?;
+        fitted.times.check_reachable(stamp)?;
         let frame_times = fitted.times.frame_times();
         let tau = fitted.times.normalised(stamp);
         // The frames around t: the middle two for the papers' targets (and `middle` mode), the last two in
@@ -289,7 +293,16 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
             return Ok(self.assembler.assemble(&fitted.sweeps[nearer], xyz, None, Placed::new, stamp));
         }
-        let weight = ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs() as f32;
+        // After the newest sweep (a forecast) nothing later is blended in, and the objects that moved continue the
+        // shift the last interval shows: `share` is the share of an object's shift from the nearer sweep to the
+        // other that places it at t (negative ahead of the window: onwards, away from the older sweep).
+        let ahead = fitted.times.ahead(stamp) as f32;
+        let weight = if ahead > 0.0 {
+            0.0
+        } else {
+            ((tau - frame_times[nearer]) / (frame_times[other] - frame_times[nearer])).abs() as f32
+        };
+        let share = if ahead > 0.0 { -ahead } else { weight };
         let xyz = Stage::Motion.time(|| {
             let xyz = self.warped_points(nearer, stamp)?;
             self.to_sensor_frame(xyz, stamp)
@@ -317,7 +330,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         };
         // The objects that moved, each placed by its share of its own shift.
         let objects = &self.objects;
-        let with_objects = self.ego_motion.enabled && objects.enabled && weight > 0.0;
+        let with_objects = self.ego_motion.enabled && objects.enabled && share != 0.0;
         let (sweeps, poses) = (&*sweeps, &*poses);
         let placed = move || -> Placed {
             if !with_objects {
@@ -328,7 +341,7 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
                 let raw = &sweeps[nearer].xyz;
                 let mut placed = Placed::new();
                 for object in found.between(sweeps, poses, &frame_times, (nearer, other), objects) {
-                    let shift = object.shift.map(|v| weight * v);
+                    let shift = object.shift.map(|v| share * v);
                     placed.extend(object.points.iter().map(|&i| {
                         let p = raw[i as usize];
                         (i, transform_point(&near_to_sensor, &[p[0] + shift[0], p[1] + shift[1], p[2] + shift[2]]))

@@ -38,6 +38,10 @@ pub const WINDOW_LEN: usize = 4;
 /// ([`WindowTimes::nearer_end`]).
 pub const MIDPOINT_TIE: f64 = 0.01;
 
+/// Farthest a model forecasts after the newest sweep of its window, in last intervals
+/// ([`WindowTimes::check_reachable`]): beyond it a constant-velocity guess is no model of the scene.
+pub const FORECAST_REACH: f64 = 3.0;
+
 /// Why a model could not fit a window or predict a sweep.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
@@ -49,7 +53,7 @@ pub enum ModelError {
     EmptySweep(usize),
     #[error("predict called before a successful fit")]
     NotFitted,
-    #[error("time {t_ns} ns lies outside the fitted window [{start_ns}, {end_ns}] ns")]
+    #[error("time {t_ns} ns lies outside what the fitted window reaches: [{start_ns}, {end_ns}] ns")]
     OutsideWindow { t_ns: i64, start_ns: i64, end_ns: i64 },
     #[error("{0}")]
     Config(String),
@@ -129,12 +133,32 @@ impl WindowTimes {
     }
 
     /// The interval of the window holding `stamp`: the index `a` of its first sweep and the fraction
-    /// `s` ∈ [0, 1] of the way from sweep `a` to sweep `a + 1`.
+    /// `s` ∈ [0, 1] of the way from sweep `a` to sweep `a + 1`. After the newest sweep (a forecast) it is the
+    /// last interval with `s` > 1: poses interpolated with it continue the last interval's motion (constant
+    /// velocity on SE(3)).
     pub fn bracket(&self, stamp: Time) -> (usize, f64) {
         let tau = self.normalised(stamp);
         let frame_times = self.frame_times();
         let a = (0..WINDOW_LEN - 1).rfind(|&i| frame_times[i] <= tau).unwrap_or(0);
-        (a, ((tau - frame_times[a]) / (frame_times[a + 1] - frame_times[a])).clamp(0.0, 1.0))
+        (a, ((tau - frame_times[a]) / (frame_times[a + 1] - frame_times[a])).max(0.0))
+    }
+
+    /// The sensor's pose at `stamp` from the window's poses: interpolated on SE(3) between the sweeps around it,
+    /// or, after the newest sweep, the last interval's screw motion continued (constant velocity: on the shared
+    /// recordings it forecasts better than a constant acceleration through the last three poses).
+    pub fn pose_at(&self, poses: &[nalgebra::Isometry3<f64>; WINDOW_LEN], stamp: Time) -> nalgebra::Isometry3<f64> {
+        let (a, s) = self.bracket(stamp);
+        ego::interpolate(&poses[a], &poses[a + 1], s)
+    }
+
+    /// How far `stamp` lies after the newest sweep, in units of the last interval (0 inside the window).
+    pub fn ahead(&self, stamp: Time) -> f64 {
+        let (a, s) = self.bracket(stamp);
+        if a == WINDOW_LEN - 2 {
+            (s - 1.0).max(0.0)
+        } else {
+            0.0
+        }
     }
 
     /// The interval's sweep nearer to `stamp`, the other one, and the other one's share of the time between them
@@ -142,9 +166,14 @@ impl WindowTimes {
     /// the earlier sweep: recorded stamps jitter by microseconds, and a midpoint sweep must not switch sources
     /// from one interval to the next with the jitter's sign. The earlier sweep is the better source on the shared
     /// recordings (copying it scores a lower CD than copying the later one).
+    ///
+    /// After the newest sweep the nearer one is the newest and the other the one before it, with weight 0:
+    /// nothing later to blend towards (the older sweep still gives the ground at t).
     pub fn nearer_end(&self, stamp: Time) -> (usize, usize, f64) {
         let (a, s) = self.bracket(stamp);
-        if s <= 0.5 + MIDPOINT_TIE {
+        if s > 1.0 {
+            (a + 1, a, 0.0)
+        } else if s <= 0.5 + MIDPOINT_TIE {
             (a, a + 1, s)
         } else {
             (a + 1, a, 1.0 - s)
@@ -156,13 +185,17 @@ impl WindowTimes {
         std::array::from_fn(|i| self.normalised(self.stamps[i]))
     }
 
-    pub fn check_inside(&self, stamp: Time) -> Result<(), ModelError> {
+    /// Whether a model can answer at `stamp`: inside the window, or a forecast at most [`FORECAST_REACH`]
+    /// last intervals after its newest sweep (the engine's horizon is usually one).
+    pub fn check_reachable(&self, stamp: Time) -> Result<(), ModelError> {
         let (start, end) = (self.stamps[0], self.stamps[WINDOW_LEN - 1]);
-        if stamp < start || stamp > end {
+        let last = (end.as_nanos() - self.stamps[WINDOW_LEN - 2].as_nanos()) as f64;
+        let reach = Time::from_nanos(end.as_nanos() + (last * FORECAST_REACH) as i64);
+        if stamp < start || stamp > reach {
             return Err(ModelError::OutsideWindow {
                 t_ns: stamp.as_nanos(),
                 start_ns: start.as_nanos(),
-                end_ns: end.as_nanos(),
+                end_ns: reach.as_nanos(),
             });
         }
         Ok(())

@@ -33,7 +33,7 @@ impl SceneModel for NearestSweep {
 
     fn predict(&mut self, stamp: Time) -> Result<Cloud, ModelError> {
         let (sweeps, times) = self.window.as_ref().ok_or(ModelError::NotFitted)?;
-        times.check_inside(stamp)?;
+        times.check_reachable(stamp)?;
         let source = &sweeps[times.nearest(stamp)];
         Ok(moved_sweep(source, source.xyz.clone(), stamp))
     }

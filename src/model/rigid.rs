@@ -11,7 +11,7 @@ use std::time::Instant;
 use nalgebra::Isometry3;
 
 use super::assembly::{Assembler, OtherSweep, Placed};
-use super::ego::{interpolate, transform_point, EgoMotion};
+use super::ego::{transform_point, EgoMotion};
 use super::stages::Stage;
 use super::{check_window, FitReport, ModelError, ModelSettings, SceneModel, WindowTimes, WINDOW_LEN};
 use crate::cloud::{Cloud, NearestNeighbors, Time};
@@ -59,9 +59,8 @@ impl SceneModel for RigidEgoMotion {
 
     fn predict(&mut self, stamp: Time) -> Result<Cloud, ModelError> {
         let Fitted { sweeps, times, poses, trees } = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
-        times.check_inside(stamp)?;
-        let (a, s) = times.bracket(stamp);
-        let to_sensor = interpolate(&poses[a], &poses[a + 1], s).inverse();
+        times.check_reachable(stamp)?;
+        let to_sensor = times.pose_at(poses, stamp).inverse();
         // The nearer end of the interval is moved; the other one is blended in.
         let (k, other, weight) = times.nearer_end(stamp);
         let weight = weight as f32;

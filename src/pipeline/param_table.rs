@@ -9,9 +9,6 @@ use super::window::Interval;
 use crate::model::ModelKind;
 use crate::schema::{above, count, one_of, real, switch, text, Setting};
 
-/// The allowed `interval` values.
-pub const INTERVALS: [&str; 2] = ["middle", "latest"];
-
 /// The engine's parameters, in the order the node declares them: its own, then every model setting.
 pub fn engine_parameters() -> Vec<Setting> {
     let d = UpsamplerConfig::default();
@@ -19,17 +16,20 @@ pub fn engine_parameters() -> Vec<Setting> {
         Schedule::Factor(k) => k as i64,
         _ => unreachable!("the default schedule is a factor"),
     };
-    let interval = match d.window.interval {
-        Interval::Middle => "middle",
-        Interval::Latest => "latest",
-    };
     let mut rows = vec![
         Setting::new("model", d.model.kind.name().into(), one_of(&ModelKind::NAMES), "The scene model."),
         Setting::new(
             "interval",
-            interval.into(),
-            one_of(&INTERVALS),
-            "The window interval to fill: middle (the papers' setting, one sweep more latency) or latest.",
+            d.window.interval.name().into(),
+            one_of(&Interval::NAMES),
+            "What to fill: middle (the papers' setting: between the middle sweeps, one period more latency), \
+             latest (between the newest two) or forecast (after the newest sweep, up to forecast_horizon_s).",
+        ),
+        Setting::new(
+            "forecast_horizon_s",
+            d.window.forecast_horizon_s.into(),
+            real(0.0, 10.0).unit("s"),
+            "interval forecast: how far after the newest sweep synthetic sweeps are made (0: 1.25 input periods).",
         ),
         Setting::new(
             "max_gap_s",
@@ -103,7 +103,7 @@ mod tests {
         assert_eq!(def("upsample_factor").check(&Value::from(0)).unwrap_err().reason, "0 is outside 1..=100");
         assert_eq!(def("max_gap_s").check(&Value::from(0.0)).unwrap_err().reason, "0 is outside (0, 3600] s");
         let e = def("interval").check(&Value::from("sideways")).unwrap_err();
-        assert_eq!(e.to_string(), "parameter 'interval': 'sideways' is not one of middle, latest");
+        assert_eq!(e.to_string(), "parameter 'interval': 'sideways' is not one of middle, latest, forecast");
         let e = def("residual.fit.lr").check(&Value::from(-1.0)).unwrap_err();
         assert_eq!(e.to_string(), "parameter 'residual.fit.lr': -1 is outside (0, 10]");
     }

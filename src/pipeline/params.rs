@@ -164,7 +164,10 @@ impl UpsamplerConfig {
             c.model.kind = model.parse::<ModelKind>().map_err(|reason| invalid("model", reason))?;
         }
         if let Some(interval) = params.string("interval")? {
-            c.window.interval = if interval == "latest" { Interval::Latest } else { Interval::Middle };
+            c.window.interval = interval.parse::<Interval>().map_err(|reason| invalid("interval", reason))?;
+        }
+        if let Some(horizon) = params.f64("forecast_horizon_s")? {
+            c.window.forecast_horizon_s = horizon;
         }
         if let Some(gap) = params.f64("max_gap_s")? {
             c.window.max_gap_s = gap;

@@ -10,6 +10,11 @@
 //! releases the real sweeps up to b when `publish_originals` is set, so each real sweep follows the synthetic
 //! sweeps before it. Offline (`fill_edges`), the first window also fills the intervals before its own and
 //! [`Upsampler::finish`] fills the ones after the last window, so every interval of a recording is filled.
+//!
+//! In `forecast` mode a job fills (s3, s3 + horizon] instead: the sweeps after the newest one, from its window
+//! (no edges are filled). A trigger stamp inside that span that arrives after the job has run is answered at once
+//! from the fitted window ([`Upsampler::has_pending`] says so, [`Upsampler::run_pending`] answers it), not when
+//! the next sweep arrives.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -25,6 +30,8 @@ use crate::model::{ModelError, SceneModel};
 pub const KEPT_POSES: usize = 64;
 /// A pose counts as a sweep's when its stamp is this close (ns) to the sweep's.
 pub const POSE_STAMP_TOLERANCE_NS: i64 = 1_000_000;
+/// The default forecast horizon's allowance beyond one input period, as a share of it (sweeps jitter).
+pub const FORECAST_SLACK: f64 = 0.25;
 
 /// Is an output sweep real or synthesised?
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -143,8 +150,40 @@ impl Upsampler {
         self.window.len()
     }
 
+    /// Is there work for [`Self::run_pending`]: a window to fit, or (forecast) a trigger the fitted window
+    /// can answer now?
     pub fn has_pending(&self) -> bool {
-        self.pending.is_some()
+        self.pending.is_some() || self.answerable_trigger()
+    }
+
+    /// Forecast: the span (newest sweep, end of the horizon] of the fitted window.
+    fn forecast_span(&self) -> Option<(Time, Time)> {
+        if self.config.window.interval != Interval::Forecast {
+            return None;
+        }
+        let s = self.fitted.as_ref()?;
+        let (newest, before) = (s[s.len() - 1], s[s.len() - 2]);
+        Some((newest, self.horizon_end(before, newest)))
+    }
+
+    /// The end of the forecast horizon after `newest` (`before` is the sweep before it). By default one input
+    /// period and [`FORECAST_SLACK`] of one more: a sweep a little late is still forecast.
+    fn horizon_end(&self, before: Time, newest: Time) -> Time {
+        let horizon_s = self.config.window.forecast_horizon_s;
+        let period = (newest.as_nanos() - before.as_nanos()) as f64;
+        let horizon_ns = if horizon_s > 0.0 { horizon_s * 1e9 } else { period * (1.0 + FORECAST_SLACK) } as i64;
+        Time::from_nanos(newest.as_nanos() + horizon_ns)
+    }
+
+    /// Forecast with a trigger schedule: is the oldest queued trigger inside the fitted window's span?
+    fn answerable_trigger(&self) -> bool {
+        if self.config.schedule != Schedule::Trigger {
+            return false;
+        }
+        match (self.forecast_span(), self.triggers.front()) {
+            (Some((_, end)), Some(&t)) => t <= end,
+            _ => false,
+        }
     }
 
     /// Changes the schedule from the next job on (a runtime parameter change).
@@ -268,7 +307,14 @@ impl Upsampler {
     /// sweeps the job had made and the window's real sweeps go out with the next call's outputs (as after any
     /// failed fit or prediction); the next window is fitted afresh.
     pub fn run_pending(&mut self) -> Result<Vec<Output>, ModelError> {
-        let Some(job) = self.pending.take() else { return Ok(std::mem::take(&mut self.ready)) };
+        let Some(job) = self.pending.take() else {
+            if self.answerable_trigger() {
+                let (a, b) = self.forecast_span().expect("answerable only in a fitted forecast");
+                let result = self.contained(|engine| engine.fill_interval(a, b));
+                return self.settle(result, a);
+            }
+            return Ok(std::mem::take(&mut self.ready));
+        };
         let end = job.intervals.last().map(|iv| iv.1).expect("a job fills at least one interval");
         let result = self.contained(|engine| engine.run_job(job));
         self.settle(result, end)
@@ -323,9 +369,11 @@ impl Upsampler {
         Ok(())
     }
 
-    /// `accept` then `run_pending`: the offline path.
+    /// `accept` then `run_pending`: the offline path. Triggers queued since the last sweep that the fitted
+    /// window can answer (forecast) are answered first.
     pub fn push_sweep(&mut self, sweep: Cloud) -> Result<Vec<Output>, ModelError> {
-        let mut out = self.accept(sweep);
+        let mut out = self.run_pending()?;
+        out.extend(self.accept(sweep));
         out.extend(self.run_pending()?);
         Ok(out)
     }
@@ -339,7 +387,7 @@ impl Upsampler {
             if let Some(s) = self.fitted.clone() {
                 let trailing: &[(Time, Time)] = match self.config.window.interval {
                     Interval::Middle => &[(s[2], s[3])],
-                    Interval::Latest => &[],
+                    Interval::Latest | Interval::Forecast => &[],
                 };
                 for &(a, b) in trailing {
                     let result = self.contained(|engine| engine.fill_interval(a, b));
@@ -375,6 +423,7 @@ impl Upsampler {
                 }
                 intervals.push((s[2], s[3]));
             }
+            Interval::Forecast => intervals.push((s[3], self.horizon_end(s[2], s[3]))),
         }
         Job { window, intervals }
     }
@@ -390,30 +439,44 @@ impl Upsampler {
         let first_filled = match self.config.window.interval {
             Interval::Middle => 1,
             Interval::Latest => 2,
+            Interval::Forecast => 3,
         };
         self.window.stamp_at(first_filled).map(|t| Time::from_nanos(t.as_nanos() - 1))
     }
 
     /// Predicts the scheduled sweeps in (a, b) (trigger stamps in [a, b)) and releases real sweeps up to b, all
-    /// into [`Self::ready`].
+    /// into [`Self::ready`]. A forecast span (a the newest sweep, b the horizon's end) takes (a, b]: trigger
+    /// stamps in it, and the schedule's stamps continued past a at the last interval's spacing.
     fn fill_interval(&mut self, a: Time, b: Time) -> Result<(), ModelError> {
-        self.release_originals_up_to(Some(a));
+        let forecast = self.config.window.interval == Interval::Forecast;
+        // A forecast answers the triggers since the sweep before the newest: one beyond the last horizon (the
+        // newest sweep came late) is answered from inside this window rather than lost.
+        let since = match (&self.fitted, forecast) {
+            (Some(s), true) => s[s.len() - 2],
+            _ => a,
+        };
+        self.release_originals_up_to(Some(since));
         let stamps = match self.config.schedule {
             Schedule::Trigger => {
-                while self.triggers.front().is_some_and(|&t| t < a) {
+                while self.triggers.front().is_some_and(|&t| t < since || (forecast && t == since)) {
                     self.triggers.pop_front();
                     self.stats.triggers_dropped += 1;
                 }
                 let mut due = Vec::new();
-                while let Some(&t) = self.triggers.front().filter(|&&t| t < b) {
+                while let Some(&t) = self.triggers.front().filter(|&&t| t < b || (forecast && t == b)) {
                     due.push(t);
                     self.triggers.pop_front();
                 }
                 due
             }
+            schedule if forecast => {
+                let period = self.fitted.as_ref().map(|s| s[s.len() - 1].as_nanos() - s[s.len() - 2].as_nanos());
+                schedule.stamps_ahead(a, period.unwrap_or(0), b)
+            }
             schedule => schedule.stamps_between(a, b),
         };
         for stamp in stamps {
+            self.release_originals_up_to(Some(Time::from_nanos(stamp.as_nanos() - 1)));
             let start = std::time::Instant::now();
             let cloud = self.model.predict(stamp)?;
             self.stats.last_predict = Some(start.elapsed());

@@ -27,8 +27,37 @@ pub enum Interval {
     /// more latency).
     #[default]
     Middle,
-    /// Between the last two sweeps (lowest latency).
+    /// Between the last two sweeps (lowest latency of the interpolating modes).
     Latest,
+    /// After the newest sweep, up to `forecast_horizon_s` ahead: a sweep exists as soon as its stamp has passed
+    /// (or before), without waiting for the next real sweep; its accuracy is that of an extrapolation.
+    Forecast,
+}
+
+impl Interval {
+    /// The names the settings use, in declaration order.
+    pub const NAMES: [&'static str; 3] = ["middle", "latest", "forecast"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Interval::Middle => "middle",
+            Interval::Latest => "latest",
+            Interval::Forecast => "forecast",
+        }
+    }
+}
+
+impl std::str::FromStr for Interval {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "middle" => Ok(Interval::Middle),
+            "latest" => Ok(Interval::Latest),
+            "forecast" => Ok(Interval::Forecast),
+            other => Err(format!("'{other}' is not one of {}", Interval::NAMES.join(", "))),
+        }
+    }
 }
 
 /// Settings of the window.
@@ -39,11 +68,14 @@ pub struct WindowConfig {
     /// A step between consecutive sweeps longer than this (s) and than [`GAP_PERIODS`] recent periods starts a
     /// new window.
     pub max_gap_s: f64,
+    /// `forecast`: how far (s) after the newest sweep synthetic sweeps are made; 0: one input period (the last
+    /// step between sweeps) and a quarter, so that a sweep that comes a little late is still forecast.
+    pub forecast_horizon_s: f64,
 }
 
 impl Default for WindowConfig {
     fn default() -> Self {
-        Self { interval: Interval::Middle, max_gap_s: 0.5 }
+        Self { interval: Interval::Middle, max_gap_s: 0.5, forecast_horizon_s: 0.0 }
     }
 }
 

@@ -165,6 +165,15 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
         kv("publish_errors", status.publish_errors),
         kv("latency_ms", opt(status.last_latency.map(|d| format!("{:.1}", d.as_secs_f64() * 1e3)))),
         kv("max_latency_ms", opt(status.max_latency.map(|d| format!("{:.1}", d.as_secs_f64() * 1e3)))),
+        kv("triggers_answered", status.trigger_latency.answered),
+        kv(
+            "trigger_latency_p50_ms",
+            opt(status.trigger_latency.median().map(|d| format!("{:.1}", d.as_secs_f64() * 1e3))),
+        ),
+        kv(
+            "trigger_latency_max_ms",
+            opt(status.trigger_latency.max().map(|d| format!("{:.1}", d.as_secs_f64() * 1e3))),
+        ),
         kv("output_lag_s", opt(output_lag)),
         kv("last_input_stamp", last_input),
         kv("empty_dropped", e.empty),

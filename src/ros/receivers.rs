@@ -77,7 +77,7 @@ pub fn spawn_triggers(sub: Subscription<HeaderOnly>, lanes: Vec<InputLane>) -> J
                 match &item {
                     Ok((msg, _)) => {
                         lane.receive.triggers.fetch_add(1, Ordering::Relaxed);
-                        lane.shared.push(Event::Trigger(msg.header.stamp));
+                        lane.shared.push(Event::Trigger { stamp: msg.header.stamp, received: Instant::now() });
                     }
                     Err(_) => {
                         lane.receive.malformed_triggers.fetch_add(1, Ordering::Relaxed);

@@ -32,7 +32,10 @@ pub enum Event {
         cloud: Cloud,
         received: Instant,
     },
-    Trigger(Time),
+    Trigger {
+        stamp: Time,
+        received: Instant,
+    },
     Schedule(Schedule),
     PublishOriginals(bool),
     /// A `/tf` (`fixed: false`) or `/tf_static` (`fixed: true`) message's transforms.
@@ -88,6 +91,8 @@ pub struct WorkerStatus {
     pub tf_dropped: u64,
     /// Trigger stamps dropped because the queue to the worker held `trigger_queue_depth` already.
     pub triggers_overflow: u64,
+    /// From a trigger's arrival to the publication of its sweep.
+    pub trigger_latency: TriggerLatencies,
     /// The worker thread has ended (after a shutdown request, or because it died).
     pub stopped: bool,
 }
@@ -156,7 +161,7 @@ impl Shared {
                 }
                 q.sweeps += 1;
             }
-            Event::Trigger(_) => {
+            Event::Trigger { .. } => {
                 if q.triggers >= self.trigger_capacity {
                     self.status.lock().expect("status lock").triggers_overflow += 1;
                     return;
@@ -247,6 +252,41 @@ struct Served {
     newest_received: Option<Instant>,
     /// Sweeps waiting for their pose from `/tf`.
     awaiting: VecDeque<(Time, String)>,
+    /// Trigger stamps not yet answered and when they arrived, oldest first, at most [`TRIGGER_ARRIVALS_KEPT`].
+    trigger_arrivals: VecDeque<(Time, Instant)>,
+}
+
+/// Trigger arrivals kept for the latency of their answers.
+pub const TRIGGER_ARRIVALS_KEPT: usize = 1_024;
+/// Trigger-to-publish latencies kept for their median and maximum.
+pub const TRIGGER_LATENCIES_KEPT: usize = 512;
+
+/// The last [`TRIGGER_LATENCIES_KEPT`] trigger-to-publish latencies and how many there were in all.
+#[derive(Debug, Clone, Default)]
+pub struct TriggerLatencies {
+    pub recent: VecDeque<Duration>,
+    pub answered: u64,
+}
+
+impl TriggerLatencies {
+    fn record(&mut self, latency: Duration) {
+        self.answered += 1;
+        self.recent.push_back(latency);
+        while self.recent.len() > TRIGGER_LATENCIES_KEPT {
+            self.recent.pop_front();
+        }
+    }
+
+    /// The median of the recent latencies.
+    pub fn median(&self) -> Option<Duration> {
+        let mut sorted: Vec<Duration> = self.recent.iter().copied().collect();
+        sorted.sort();
+        (!sorted.is_empty()).then(|| sorted[sorted.len() / 2])
+    }
+
+    pub fn max(&self) -> Option<Duration> {
+        self.recent.iter().max().copied()
+    }
 }
 
 impl Served {
@@ -263,7 +303,13 @@ impl Served {
                 let out = self.engine.accept(cloud);
                 self.publish(out, None);
             }
-            Event::Trigger(stamp) => self.engine.accept_trigger(stamp),
+            Event::Trigger { stamp, received } => {
+                self.trigger_arrivals.push_back((stamp, received));
+                while self.trigger_arrivals.len() > TRIGGER_ARRIVALS_KEPT {
+                    self.trigger_arrivals.pop_front();
+                }
+                self.engine.accept_trigger(stamp);
+            }
             Event::Schedule(schedule) => self.engine.set_schedule(schedule),
             Event::PublishOriginals(on) => self.engine.set_publish_originals(on),
             Event::Transforms { transforms, fixed } => {
@@ -346,6 +392,16 @@ impl Served {
         }
         let latency = received.map(|r| r.elapsed());
         let (took, cpu) = (started.elapsed(), thread_cpu().saturating_sub(cpu_start));
+        let mut answered = Vec::new();
+        for out in outputs.iter().filter(|o| o.kind == crate::pipeline::OutputKind::Synthetic) {
+            while self.trigger_arrivals.front().is_some_and(|(t, _)| *t < out.cloud.stamp) {
+                self.trigger_arrivals.pop_front();
+            }
+            if let Some(&(t, arrived)) = self.trigger_arrivals.front().filter(|(t, _)| *t == out.cloud.stamp) {
+                answered.push(arrived.elapsed());
+                self.trigger_arrivals.retain(|(s, _)| *s != t);
+            }
+        }
         self.shared.update(|s| {
             s.publish_cpu += cpu;
             if received.is_some() {
@@ -353,6 +409,7 @@ impl Served {
             }
             s.published += ok;
             s.publish_errors += failed;
+            answered.iter().for_each(|&l| s.trigger_latency.record(l));
             s.last_output_stamp = outputs.last().map(|o| o.cloud.stamp);
             if latency.is_some() {
                 s.last_latency = latency;
@@ -413,6 +470,7 @@ pub fn spawn_lanes(lanes: Vec<Lane>, mut on_error: ErrorLog, fixed_frame: Option
                     sink: l.sink,
                     newest_received: None,
                     awaiting: VecDeque::new(),
+                    trigger_arrivals: VecDeque::new(),
                 })
                 .collect();
             'serve: loop {

@@ -43,7 +43,8 @@ pub fn transform_point(pose: &Isometry3<f64>, p: &[f32; 3]) -> [f32; 3] {
     [q.x as f32, q.y as f32, q.z as f32]
 }
 
-/// The pose a fraction `s` of the way from `a` to `b` along the SE(3) geodesic (`s` = 0 gives `a`, 1 gives `b`).
+/// The pose a fraction `s` of the way from `a` to `b` along the SE(3) geodesic (`s` = 0 gives `a`, 1 gives `b`;
+/// above 1 the same screw motion continues: constant velocity).
 pub fn interpolate(a: &Isometry3<f64>, b: &Isometry3<f64>, s: f64) -> Isometry3<f64> {
     let delta = a.inverse() * b;
     a * se3_exp(&(se3_log(&delta) * s))
