@@ -1096,3 +1096,72 @@ fn dds_parameter_services_answer_both_mappings() {
     parameter_client_run("cyclone");
     parameter_client_run("enhanced");
 }
+
+/// Forecast mode live: the PandaSet bag played at its 10 Hz into the node with `config/realtime.yaml` and
+/// `interval: forecast`, and a Cyclone camera peer sending two triggers per sweep (30 Hz, stamped 33 and 67 ms
+/// after the sweep, each sent once its stamp has passed). The node answers a trigger from the window it has,
+/// without waiting for the next sweep: every output is at a trigger's exact stamp, once; every trigger after the
+/// first window is answered or counted as dropped by the node; the node's own trigger-to-publish latency is
+/// printed (a speed figure, not asserted).
+#[test]
+fn dds_forecast_answers_camera_triggers_without_waiting_for_the_next_sweep() {
+    if !in_private_netns("dds_forecast_answers_camera_triggers_without_waiting_for_the_next_sweep") {
+        return;
+    }
+    assert_eq!(interfaces(), ["lo"], "only loopback");
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
+    let bag = common::data("pandaset-002");
+    let args = ["camera", "--points-in", TOPIC, "--points-out", "/points_out", "--trigger", "/camera/image_raw"];
+    let mut camera = Proc::spawn("camera", &mut python_peer(&args), dir);
+    let out = wait_ready(&mut camera);
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/realtime.yaml");
+    let mut node = Proc::spawn(
+        "node",
+        Command::new(BIN).args(["node", "--ros-args", "-r", &format!("points_in:={TOPIC}"), "--params-file"]).args([
+            config.to_str().unwrap(),
+            "-p",
+            "use_sim_time:=true",
+            "-p",
+            "interval:=forecast",
+            "-p",
+            "publish_originals:=false",
+            "-p",
+            "trigger_topic:=/camera/image_raw",
+            "-p",
+            "trigger_type:=Image",
+        ]),
+        dir,
+    );
+    play_in_real_time(&bag, &[TOPIC], dir);
+    let result = read_json(out, &camera);
+    let (status, _) = node.stop("-INT");
+    assert!(status.success(), "node exit {status}:\n{}", node.log());
+    let summary = shutdown_summary(&node);
+    eprintln!("{summary}");
+    let count = |key: &str| summary_count(&summary, key);
+    let stamps =
+        |key: &str| -> Vec<i64> { result[key].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect() };
+    let (sweeps, triggers) = (stamps("sweeps"), stamps("triggers"));
+    let out: Vec<i64> = result["clouds"]["/points_out"].as_array().unwrap().iter().map(stamp_of).collect();
+    assert!(sweeps.len() >= 30, "the camera saw {} sweeps", sweeps.len());
+    assert_eq!(triggers.len(), 2 * sweeps.len(), "two triggers per sweep");
+    // Every output is at a trigger's stamp, once, in order; none waits for a later sweep to exist, so none lies
+    // at a real sweep's stamp.
+    assert!(out.windows(2).all(|w| w[0] < w[1]), "strictly increasing");
+    let asked: BTreeSet<i64> = triggers.iter().copied().collect();
+    assert!(out.iter().all(|s| asked.contains(s) && !sweeps.contains(s)), "outputs at trigger stamps only");
+    // The triggers after the node's first window (its fourth sweep) are each answered or counted dropped.
+    let after_first_window = triggers.iter().filter(|&&t| t > sweeps[3]).count();
+    let answered = count("triggers_answered");
+    assert_eq!(answered, out.len(), "the node counts what the camera peer received");
+    assert!(answered + count("triggers_dropped") >= after_first_window, "{summary}");
+    assert!(answered * 2 >= after_first_window, "most triggers answered: {answered} of {after_first_window}");
+    eprintln!(
+        "forecast: {} sweeps, {} triggers ({after_first_window} after the first window) → {answered} answered; \
+         trigger-to-publish p50 {} ms (node's counter)",
+        sweeps.len(),
+        triggers.len(),
+        summary.split("trigger_latency_ms_p50=").nth(1).unwrap_or("?").split_whitespace().next().unwrap_or("?")
+    );
+}

@@ -252,6 +252,34 @@ fn trigger_mode_puts_one_sweep_at_each_camera_stamp() {
     );
 }
 
+/// `interval: forecast` offline: every camera stamp after the first window and within the horizon of the sweep
+/// before it gets its sweep, made from the sweeps before that stamp only (the same sweeps the node would have
+/// when the camera frame arrives); one before the first window or past the last sweep's horizon is counted.
+#[test]
+fn forecast_mode_answers_each_camera_stamp_from_the_sweeps_before_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let input = tmp.path().join("with_camera");
+    // The Ouster bag is 10 Hz: its fourth sweep (the first window's newest) is at about 300 ms.
+    let offsets_ms: [i64; 6] = [150, 333, 366, 450, 633, 5000];
+    let sweeps = bag_with_camera(&input, &offsets_ms.map(|ms| ms * 1_000_000));
+    let config = tmp.path().join("forecast.yaml");
+    std::fs::write(&config, "/**:\n  ros__parameters:\n    interval: forecast\n").unwrap();
+    let out = tmp.path().join("out");
+    let mut options = BagUpsampleOptions::new(&input, &out, OUSTER_TOPIC);
+    options.config = Some(config);
+    options.schedule = Some(ScheduleChoice::TriggerTopic("/camera/image".into()));
+    let report = upsample_bag(&options, |_| {}).unwrap();
+    let last = *sweeps.last().unwrap();
+    let expected: Vec<i64> = offsets_ms
+        .iter()
+        .map(|ms| sweeps[0] + ms * 1_000_000)
+        .filter(|&t| t > sweeps[3] && t <= last + (last - sweeps[sweeps.len() - 2]) * 5 / 4)
+        .collect();
+    assert_eq!(expected.len(), 4, "333, 366, 450 and 633 ms");
+    assert_eq!(report.synthetic_stamps_ns, expected);
+    assert_eq!((report.triggers, report.triggers_dropped), (6, 2));
+}
+
 #[test]
 fn refuses_to_overwrite_unless_forced_and_never_a_foreign_folder() {
     let tmp = tempfile::tempdir().unwrap();

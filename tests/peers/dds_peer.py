@@ -10,6 +10,9 @@ Modes:
   scenario  the node-behaviour scenario: /clock, clouds interleaved with malformed ones of every kind, camera
             triggers, triggers with absurd stamps (a participant of their own), runtime parameter changes good
             and bad (another participant), all from Cyclone; records what the node sends back
+  camera    a camera synchronised with the LiDAR: for every input cloud (stamp s) a trigger image stamped
+            s + k/rate for k = 1 … per_sweep, each sent k/rate after the cloud arrived (as a camera frame arrives
+            once taken); records the node's output until it goes idle
   params    a parameter client as `ros2 param` is one, in either service mapping (--mapping): `cyclone` is
             rmw_cyclonedds's wire form (a {uint64 guid; int64 seq} header before the request, the reply only
             taken when it echoes the header), `enhanced` rmw_fastrtps's (the bare request); lists, gets,
@@ -556,6 +559,40 @@ def scenario(args):
     print(json.dumps(result), flush=True)
 
 
+def camera(args):
+    p = Participant()
+    rec = Recorder(p, meta_only=[args.points_out], diagnostics=True, cloud_qos=SENSOR_QOS)
+    inputs = p.reader(args.points_in, PointCloud2, SENSOR_QOS)
+    trig_w = p.writer(args.trigger, Image, SENSOR_QOS)
+    print(json.dumps({'ready': True}), flush=True)
+    period_ns = int(1e9 / args.rate)
+    pending, sweeps, triggers = [], [], []   # pending: (send at monotonic s, stamp ns)
+    start, last_cloud = time.monotonic(), None
+    while time.monotonic() - start < args.duration:
+        now = time.monotonic()
+        for sample in inputs.take(N=20):
+            if not sample.sample_info.valid_data:
+                continue
+            stamp = ns(sample.header.stamp)
+            if sweeps and stamp <= sweeps[-1]:
+                continue
+            sweeps.append(stamp)
+            last_cloud = now
+            pending += [(now + k / args.rate, stamp + k * period_ns) for k in range(1, args.per_sweep + 1)]
+        due = [x for x in pending if x[0] <= now]
+        pending = [x for x in pending if x[0] > now]
+        for _, stamp in due:
+            trig_w.write(camera_frame(time_of(stamp)))
+            triggers.append(stamp)
+        if last_cloud is not None and not pending and now - last_cloud > args.idle:
+            break
+        time.sleep(0.001)
+    time.sleep(args.tail)
+    result = rec.finish()
+    result.update(sweeps=sweeps, triggers=triggers)
+    print(json.dumps(result), flush=True)
+
+
 def param_value(ptype, b=False, i=0, d=0.0, s=''):
     return ParameterValue(type=ptype, bool_value=b, integer_value=i, double_value=d, string_value=s,
                           byte_array_value=[], bool_array_value=[], integer_array_value=[], double_array_value=[],
@@ -683,6 +720,15 @@ def main():
     sc.add_argument('--sweeps', type=int, default=14)
     sc.add_argument('--sim-start-ns', type=int, default=1000 * 1_000_000_000)
     sc.add_argument('--tail', type=float, default=2.5)
+    ca = sub.add_parser('camera')
+    ca.add_argument('--points-in', required=True)
+    ca.add_argument('--points-out', required=True)
+    ca.add_argument('--trigger', required=True)
+    ca.add_argument('--rate', type=float, default=30.0)
+    ca.add_argument('--per-sweep', type=int, default=2, help='triggers after each cloud')
+    ca.add_argument('--duration', type=float, default=60)
+    ca.add_argument('--idle', type=float, default=2.0)
+    ca.add_argument('--tail', type=float, default=1.0)
     pa = sub.add_parser('params')
     pa.add_argument('--mapping', choices=['cyclone', 'enhanced'], required=True)
     pa.add_argument('--node', required=True)
@@ -692,7 +738,7 @@ def main():
     pa.add_argument('--factor', type=int, default=4, help='upsample_factor set halfway')
     pa.add_argument('--tail', type=float, default=2.0)
     args = ap.parse_args()
-    {'listen': listen, 'scenario': scenario, 'params': params}[args.mode](args)
+    {'listen': listen, 'scenario': scenario, 'camera': camera, 'params': params}[args.mode](args)
     sys.stdout.flush()
     os._exit(0)  # do not wait for Cyclone's threads
 
