@@ -362,3 +362,25 @@ fn forecast_answers_a_trigger_after_the_newest_sweep_at_once() {
     engine.accept_trigger(at(420));
     assert_eq!(engine.stats().triggers_dropped, 1, "at or before the last output: late");
 }
+
+/// Live forecast with a newer window waiting to be fitted: a trigger before that window's newest sweep is
+/// answered first, from the window already fitted (as `bag` and `eval` answer it: from the sweeps before its
+/// stamp), then the newer window is fitted.
+#[test]
+fn forecast_answers_waiting_triggers_before_fitting_the_next_window() {
+    let mut engine = Upsampler::new(config(Schedule::Trigger, Interval::Forecast, false, false));
+    for i in 0..4 {
+        engine.push_sweep(sweep(i)).unwrap();
+    }
+    let at = |ms: i64| Time::from_nanos(ms * 1_000_000);
+    assert!(engine.accept(sweep(4)).is_empty());
+    engine.accept_trigger(at(366));
+    engine.accept_trigger(at(433));
+    let out = engine.run_pending().unwrap();
+    // 366 from the window ending at 300 (copy-nearest: the sweep at 300), then the window ending at 400 fitted,
+    // which answers 433 (its sweep at 400).
+    assert_eq!(stamps_ms(&out, OutputKind::Synthetic), vec![366, 433]);
+    assert_eq!(out[0].cloud.xyz, vec![[13.0, 0.0, 0.0]]);
+    assert_eq!(out[1].cloud.xyz, vec![[14.0, 0.0, 0.0]]);
+    assert_eq!(engine.stats().windows_fitted, 2);
+}

@@ -13,8 +13,8 @@
 //!
 //! In `forecast` mode a job fills (s3, s3 + horizon] instead: the sweeps after the newest one, from its window
 //! (no edges are filled). A trigger stamp inside that span that arrives after the job has run is answered at once
-//! from the fitted window ([`Upsampler::has_pending`] says so, [`Upsampler::run_pending`] answers it), not when
-//! the next sweep arrives.
+//! from the fitted window ([`Upsampler::has_pending`] says so, [`Upsampler::run_pending`] answers it, before a
+//! newer window waiting to be fitted), not when the next sweep arrives.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -307,14 +307,22 @@ impl Upsampler {
     /// sweeps the job had made and the window's real sweeps go out with the next call's outputs (as after any
     /// failed fit or prediction); the next window is fitted afresh.
     pub fn run_pending(&mut self) -> Result<Vec<Output>, ModelError> {
-        let Some(job) = self.pending.take() else {
-            if self.answerable_trigger() {
-                let (a, b) = self.forecast_span().expect("answerable only in a fitted forecast");
-                let result = self.contained(|engine| engine.fill_interval(a, b));
-                return self.settle(result, a);
+        if self.answerable_trigger() {
+            // Forecast: the fitted window answers what it can before a newer window is fitted — with a newer
+            // window waiting, the triggers before its newest sweep (which it would only answer a fit later).
+            let (a, mut b) = self.forecast_span().expect("answerable only in a fitted forecast");
+            if let Some(job) = &self.pending {
+                let newest = job.window.last().expect("a full window").stamp;
+                b = b.min(Time::from_nanos(newest.as_nanos() - 1));
             }
-            return Ok(std::mem::take(&mut self.ready));
-        };
+            if b > a {
+                let result = self.contained(|engine| engine.fill_interval(a, b));
+                if result.is_err() || self.pending.is_none() {
+                    return self.settle(result, a);
+                }
+            }
+        }
+        let Some(job) = self.pending.take() else { return Ok(std::mem::take(&mut self.ready)) };
         let end = job.intervals.last().map(|iv| iv.1).expect("a job fills at least one interval");
         let result = self.contained(|engine| engine.run_job(job));
         self.settle(result, end)

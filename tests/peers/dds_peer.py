@@ -586,7 +586,8 @@ def camera(args):
             triggers.append(stamp)
         if last_cloud is not None and not pending and now - last_cloud > args.idle:
             break
-        time.sleep(0.001)
+        # Until the next trigger is due (a clouds' poll at least every 5 ms): the peer must not load the machine.
+        time.sleep(max(0.0005, min([0.005] + [x[0] - time.monotonic() for x in pending])))
     time.sleep(args.tail)
     result = rec.finish()
     result.update(sweeps=sweeps, triggers=triggers)
