@@ -433,9 +433,59 @@ fn forecast_scores_agree_with_scipy() {
         assert_eq!(a["wins"].as_bool(), Some(a["cd"].as_f64() < a["cd_last"].as_f64()));
     }
     let mean = |key: &str| ours.iter().map(|s| s[key].as_f64().unwrap()).sum::<f64>() / ours.len() as f64;
-    for key in
-        ["cd", "f10", "cd_obj", "cd_last", "f10_last", "cd_obj_last", "cd_ego", "f10_ego", "cd_obj_ego", "horizon_s"]
-    {
+    for key in [
+        "cd",
+        "f10",
+        "cd_obj",
+        "cd_capped",
+        "cd_last",
+        "f10_last",
+        "cd_obj_last",
+        "cd_capped_last",
+        "cd_ego",
+        "f10_ego",
+        "cd_obj_ego",
+        "cd_capped_ego",
+        "horizon_s",
+    ] {
         assert!((report[format!("{key}_mean")].as_f64().unwrap() - mean(key)).abs() < 1e-12, "{key}_mean");
+    }
+}
+
+/// The forecast protocol gives a model nothing after the stamp it forecasts: copy-nearest, asked after the newest
+/// input, copies that input — its forecast is exactly copy-last, at factor 2 and at factor 1 (where the sweep
+/// forecast is an input sweep itself, pushed only after its forecast was made).
+#[test]
+fn a_forecast_sees_only_the_sweeps_before_its_stamp() {
+    let bag = common::data("pandaset-002");
+    for factor in ["2", "1"] {
+        let dir = tempfile::tempdir().unwrap();
+        let report_path = dir.path().join("forecast.json");
+        let output = common::lidar_upsampler(&[
+            "eval",
+            "--bag",
+            bag.to_str().unwrap(),
+            "--topic",
+            "/pandar64/points",
+            "--protocol",
+            "forecast",
+            "--factor",
+            factor,
+            "--model",
+            "nearest",
+            "--intervals",
+            "4",
+            "--json",
+            report_path.to_str().unwrap(),
+        ]);
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&report_path).unwrap()).unwrap();
+        let rows = report["per_interval"].as_array().unwrap();
+        assert_eq!(rows.len(), 4);
+        for row in rows {
+            assert_eq!(row["cd"], row["cd_last"], "factor {factor}, sweep {}: {row}", row["truth_index"]);
+            assert_eq!(row["f10"], row["f10_last"], "factor {factor}, sweep {}", row["truth_index"]);
+            assert!(row["cd"].as_f64().unwrap() > 0.0, "not the withheld sweep itself");
+        }
     }
 }

@@ -384,3 +384,36 @@ fn forecast_answers_waiting_triggers_before_fitting_the_next_window() {
     assert_eq!(out[1].cloud.xyz, vec![[14.0, 0.0, 0.0]]);
     assert_eq!(engine.stats().windows_fitted, 2);
 }
+
+/// Forecast at factor 4 with the real sweeps republished and a horizon of three periods: the forecasts stop
+/// before the next real sweep is due, so no real sweep is ever dropped to keep the stamps increasing.
+#[test]
+fn forecast_stamps_stop_before_the_next_real_sweep() {
+    let mut c = config(Schedule::Factor(4), Interval::Forecast, true, false);
+    c.window.forecast_horizon_s = 0.3;
+    let mut engine = Upsampler::new(c);
+    let out = run(&mut engine, (0..7).map(sweep));
+    assert_strictly_increasing(&out);
+    assert_eq!(stamps_ms(&out, OutputKind::Original), (0..7).map(|i| i * 100).collect::<Vec<_>>());
+    let expected: Vec<i64> = (3..7).flat_map(|i| [25, 50, 75].map(|d| i * 100 + d)).collect();
+    assert_eq!(stamps_ms(&out, OutputKind::Synthetic), expected);
+    assert_eq!(engine.stats().outputs_dropped, 0);
+}
+
+/// A forecast horizon longer than a model reaches is cut to the reach: a trigger 2.5 periods ahead is answered,
+/// one 3.5 periods ahead waits (and is answered from inside the next window, no fit failing on the way).
+#[test]
+fn a_forecast_horizon_beyond_the_models_reach_is_cut_to_it() {
+    let mut c = config(Schedule::Trigger, Interval::Forecast, false, false);
+    c.window.forecast_horizon_s = 5.0;
+    let mut engine = Upsampler::new(c);
+    for i in 0..4 {
+        engine.push_sweep(sweep(i)).unwrap();
+    }
+    let at = |ms: i64| Time::from_nanos(ms * 1_000_000);
+    engine.accept_trigger(at(550));
+    engine.accept_trigger(at(650));
+    assert_eq!(stamps_ms(&engine.run_pending().unwrap(), OutputKind::Synthetic), vec![550]);
+    assert!(!engine.has_pending());
+    assert_eq!(engine.stats().fits_failed, 0);
+}

@@ -148,7 +148,8 @@ pub fn forecast(
         }
     };
     let (mut fit_ms, mut predict_ms) = (Vec::new(), Vec::new());
-    let mut forecasts: Vec<(usize, usize, Cloud, Cloud)> = Vec::new();
+    // By withheld index: the newest input before it, the forecast and the ego-only sweep.
+    let mut forecasts: std::collections::HashMap<usize, (usize, Cloud, Cloud)> = Default::default();
     let mut posed = 0;
     for (n, &i) in inputs.iter().enumerate() {
         if let Some((t, pose)) = crate::bag::pose_near(poses, frames[i].stamp) {
@@ -157,9 +158,9 @@ pub fn forecast(
             posed += 1;
         }
         let fitted = model.stats().windows_fitted;
-        let mut made = Vec::new();
+        // What pushing a sweep makes is not scored: a forecast counts only when made before the next input.
         for engine in [&mut model, &mut ego] {
-            made.push(synthetic(engine.push_sweep(frames[i].clone())?));
+            engine.push_sweep(frames[i].clone())?;
         }
         if model.stats().windows_fitted > fitted {
             fit_ms.extend(model.stats().last_fit.map(|d| d.as_secs_f64() * 1e3));
@@ -174,14 +175,16 @@ pub fn forecast(
             for &j in &wanted {
                 engine.accept_trigger(frames[j].stamp);
             }
-            answers.push(synthetic(engine.run_pending()?));
+            // A prediction that fails leaves its sweeps without a forecast (counted as unmatched).
+            answers.push(engine.run_pending().map(synthetic).unwrap_or_default());
         }
+        // The model's last prediction of this input's forecasts (ego-only's are not timed).
         predict_ms.extend(model.stats().last_predict.map(|d| d.as_secs_f64() * 1e3));
         let [ours, ego_made] = [answers.remove(0), answers.remove(0)];
         for &j in &wanted {
             let at = |clouds: &[Cloud]| clouds.iter().find(|c| c.stamp == frames[j].stamp).cloned();
             if let (Some(pred), Some(ego_pred)) = (at(&ours), at(&ego_made)) {
-                forecasts.push((j, i, pred, ego_pred));
+                forecasts.insert(j, (i, pred, ego_pred));
             }
         }
         progress(n + 1, inputs.len());
@@ -199,7 +202,7 @@ pub fn forecast(
         if options.intervals.is_some_and(|limit| per_interval.len() >= limit) {
             break;
         }
-        let Some((_, _, pred, ego_pred)) = forecasts.iter().find(|f| f.0 == j && f.1 == last) else {
+        let Some((_, pred, ego_pred)) = forecasts.get(&j).filter(|f| f.0 == last) else {
             unmatched += 1;
             continue;
         };

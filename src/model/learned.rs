@@ -108,8 +108,8 @@ impl<N: FlowNetwork> LearnedModel<N> {
         let frame_times = fitted.times.frame_times();
         let points = common(&mut fitted.common, &fitted.sweeps, &fitted.poses, source);
         if fitted.times.ahead(stamp) > 0.0 {
-            // A forecast: the residual is pinned only at the frame times, and neither asked beyond them nor
-            // continued from its last interval it forecasts better than nothing (docs/design.md, "Forecast").
+            // A forecast: the residual is pinned only at the frame times. Asked beyond them, or continued from
+            // its last interval, it forecasts worse than no residual at all (docs/design.md, "Forecast").
             return Ok(points.clone());
         }
         let (t_src, t_dst) = (frame_times[source] as f32, fitted.times.normalised(stamp) as f32);
@@ -285,7 +285,12 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         // The frames around t: the middle two for the papers' targets (and `middle` mode), the last two in
         // `latest` mode.
         let (nearer, other, _) = fitted.times.nearer_end(stamp);
-        if self.residual.trajectory.enabled {
+        // After the newest sweep (a forecast) nothing later is blended in, and the objects that moved continue the
+        // shift the last interval shows: `share` is the share of an object's shift from the nearer sweep to the
+        // other that places it at t (negative ahead of the window: onwards, away from the older sweep). The
+        // trajectories' cubic is not extrapolated.
+        let ahead = fitted.times.ahead(stamp) as f32;
+        if self.residual.trajectory.enabled && ahead == 0.0 {
             // Trajectories follow the middle frames' points through all four sweeps: nothing left to blend.
             let nearer = nearer.clamp(SOURCES[0], SOURCES[1]);
             let xyz = self.trajectories(nearer)?.at(tau);
@@ -293,10 +298,6 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
             let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
             return Ok(self.assembler.assemble(&fitted.sweeps[nearer], xyz, None, Placed::new, stamp));
         }
-        // After the newest sweep (a forecast) nothing later is blended in, and the objects that moved continue the
-        // shift the last interval shows: `share` is the share of an object's shift from the nearer sweep to the
-        // other that places it at t (negative ahead of the window: onwards, away from the older sweep).
-        let ahead = fitted.times.ahead(stamp) as f32;
         let weight = if ahead > 0.0 {
             0.0
         } else {

@@ -29,7 +29,8 @@ pub fn engine_parameters() -> Vec<Setting> {
             "forecast_horizon_s",
             d.window.forecast_horizon_s.into(),
             real(0.0, 10.0).unit("s"),
-            "interval forecast: how far after the newest sweep synthetic sweeps are made (0: 1.25 input periods).",
+            "With interval forecast: how far after the newest sweep synthetic sweeps are made (0: 1.25 input \
+             periods; at most 3 periods).",
         ),
         Setting::new(
             "max_gap_s",

@@ -54,49 +54,12 @@ impl Schedule {
     }
 }
 
-impl Schedule {
-    /// The stamps after `a` up to and including `until` (a forecast): for `Factor(k)`, the k-ths of `period_ns`
-    /// continued past `a`, without the multiples of the period (where the real sweeps are due); for `RateHz`, the
-    /// clock's stamps in (a, until]; for `Trigger`, none.
-    pub fn stamps_ahead(&self, a: Time, period_ns: i64, until: Time) -> Vec<Time> {
-        let (a_ns, end_ns) = (a.as_nanos(), until.as_nanos());
-        if end_ns <= a_ns {
-            return Vec::new();
-        }
-        match *self {
-            Schedule::Factor(k) if k > 1 && period_ns > 0 => (1..)
-                .filter(|j| j % k as i64 != 0)
-                .map(|j| a_ns + (period_ns as i128 * j as i128 / k as i128) as i64)
-                .take_while(|&t| t <= end_ns)
-                .map(Time::from_nanos)
-                .collect(),
-            Schedule::RateHz(_) => {
-                let mut stamps = self.stamps_between(a, Time::from_nanos(end_ns + COINCIDENT_NS + 1));
-                stamps.retain(|t| t.as_nanos() <= end_ns);
-                stamps
-            }
-            _ => Vec::new(),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn ms(v: i64) -> Time {
         Time::from_nanos(v * 1_000_000)
-    }
-
-    #[test]
-    fn stamps_ahead_continue_the_schedule_past_the_newest_sweep() {
-        // Factor 4 over a 100 ms period, 150 ms ahead: 25, 50, 75, (100 is the next real sweep), 125, 150.
-        let ahead = Schedule::Factor(4).stamps_ahead(ms(1000), 100_000_000, ms(1150));
-        assert_eq!(ahead, vec![ms(1025), ms(1050), ms(1075), ms(1125), ms(1150)]);
-        assert!(Schedule::Factor(1).stamps_ahead(ms(1000), 100_000_000, ms(1150)).is_empty());
-        // 20 Hz up to and including the horizon's end.
-        assert_eq!(Schedule::RateHz(20.0).stamps_ahead(ms(1000), 100_000_000, ms(1100)), vec![ms(1050), ms(1100)]);
-        assert!(Schedule::Trigger.stamps_ahead(ms(1000), 100_000_000, ms(1100)).is_empty());
     }
 
     #[test]

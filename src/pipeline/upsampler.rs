@@ -24,7 +24,7 @@ use super::config::UpsamplerConfig;
 use super::schedule::Schedule;
 use super::window::{Admission, Interval, SweepWindow};
 use crate::cloud::{Cloud, Time};
-use crate::model::{ModelError, SceneModel};
+use crate::model::{ModelError, SceneModel, FORECAST_REACH};
 
 /// Poses (`accept_pose`) kept for the windows to come.
 pub const KEPT_POSES: usize = 64;
@@ -167,12 +167,13 @@ impl Upsampler {
     }
 
     /// The end of the forecast horizon after `newest` (`before` is the sweep before it). By default one input
-    /// period and [`FORECAST_SLACK`] of one more: a sweep a little late is still forecast.
+    /// period and [`FORECAST_SLACK`] of one more: a sweep a little late is still forecast. Never beyond what a
+    /// model reaches ([`FORECAST_REACH`] periods).
     fn horizon_end(&self, before: Time, newest: Time) -> Time {
         let horizon_s = self.config.window.forecast_horizon_s;
         let period = (newest.as_nanos() - before.as_nanos()) as f64;
-        let horizon_ns = if horizon_s > 0.0 { horizon_s * 1e9 } else { period * (1.0 + FORECAST_SLACK) } as i64;
-        Time::from_nanos(newest.as_nanos() + horizon_ns)
+        let horizon = if horizon_s > 0.0 { horizon_s * 1e9 } else { period * (1.0 + FORECAST_SLACK) };
+        Time::from_nanos(newest.as_nanos() + horizon.min(period * FORECAST_REACH) as i64)
     }
 
     /// Forecast with a trigger schedule: is the oldest queued trigger inside the fitted window's span?
@@ -378,12 +379,27 @@ impl Upsampler {
     }
 
     /// `accept` then `run_pending`: the offline path. Triggers queued since the last sweep that the fitted
-    /// window can answer (forecast) are answered first.
+    /// window can answer (forecast) are answered first. On an error the sweep is still admitted, and what was
+    /// made stays in [`Self::ready`] for the next call.
     pub fn push_sweep(&mut self, sweep: Cloud) -> Result<Vec<Output>, ModelError> {
-        let mut out = self.run_pending()?;
-        out.extend(self.accept(sweep));
-        out.extend(self.run_pending()?);
-        Ok(out)
+        let answered = self.run_pending();
+        let mut out = self.accept(sweep);
+        let result = answered.and_then(|mut answered| {
+            answered.append(&mut out);
+            out = answered;
+            self.run_pending()
+        });
+        match result {
+            Ok(more) => {
+                out.extend(more);
+                Ok(out)
+            }
+            Err(e) => {
+                out.append(&mut self.ready);
+                self.ready = out;
+                Err(e)
+            }
+        }
     }
 
     /// End of input: runs a queued job, fills the trailing intervals from the last window when `fill_edges` is
@@ -453,8 +469,10 @@ impl Upsampler {
     }
 
     /// Predicts the scheduled sweeps in (a, b) (trigger stamps in [a, b)) and releases real sweeps up to b, all
-    /// into [`Self::ready`]. A forecast span (a the newest sweep, b the horizon's end) takes (a, b]: trigger
-    /// stamps in it, and the schedule's stamps continued past a at the last interval's spacing.
+    /// into [`Self::ready`]. A forecast span (a the newest sweep, b the horizon's end) takes the trigger stamps
+    /// in (s, b], s the sweep before the newest (those up to a the horizon of the window before missed), and the
+    /// schedule's stamps after a up to the next real sweep's due stamp or b, whichever comes first: a factor or
+    /// rate forecast never passes the real sweep to come.
     fn fill_interval(&mut self, a: Time, b: Time) -> Result<(), ModelError> {
         let forecast = self.config.window.interval == Interval::Forecast;
         // A forecast answers the triggers since the sweep before the newest: one beyond the last horizon (the
@@ -478,15 +496,24 @@ impl Upsampler {
                 due
             }
             schedule if forecast => {
-                let period = self.fitted.as_ref().map(|s| s[s.len() - 1].as_nanos() - s[s.len() - 2].as_nanos());
-                schedule.stamps_ahead(a, period.unwrap_or(0), b)
+                let next_due = Time::from_nanos(2 * a.as_nanos() - since.as_nanos());
+                let mut stamps = schedule.stamps_between(a, next_due);
+                stamps.retain(|&t| t <= b);
+                stamps
             }
             schedule => schedule.stamps_between(a, b),
         };
-        for stamp in stamps {
-            self.release_originals_up_to(Some(Time::from_nanos(stamp.as_nanos() - 1)));
+        let triggered = self.config.schedule == Schedule::Trigger;
+        for (n, &stamp) in stamps.iter().enumerate() {
+            // A real sweep at the very stamp goes first (and the synthetic one is dropped as not later).
+            self.release_originals_up_to(Some(stamp));
             let start = std::time::Instant::now();
-            let cloud = self.model.predict(stamp)?;
+            let cloud = self.model.predict(stamp).inspect_err(|_| {
+                if triggered {
+                    // The triggers of this call not answered now never will be.
+                    self.stats.triggers_dropped += (stamps.len() - n) as u64;
+                }
+            })?;
             self.stats.last_predict = Some(start.elapsed());
             self.emit(Arc::new(cloud), OutputKind::Synthetic);
         }

@@ -161,6 +161,7 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
         kv("publish_time_ms", opt(status.last_publish.map(|d| format!("{:.1}", d.as_secs_f64() * 1e3)))),
         kv("final_loss", opt(e.last_loss)),
         kv("synthetic_published", e.synthetic_out),
+        kv("outputs_dropped", e.outputs_dropped),
         kv("originals_published", e.originals_out),
         kv("publish_errors", status.publish_errors),
         kv("latency_ms", opt(status.last_latency.map(|d| format!("{:.1}", d.as_secs_f64() * 1e3)))),

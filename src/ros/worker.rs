@@ -394,13 +394,12 @@ impl Served {
         let (took, cpu) = (started.elapsed(), thread_cpu().saturating_sub(cpu_start));
         let mut answered = Vec::new();
         for out in outputs.iter().filter(|o| o.kind == crate::pipeline::OutputKind::Synthetic) {
-            while self.trigger_arrivals.front().is_some_and(|(t, _)| *t < out.cloud.stamp) {
-                self.trigger_arrivals.pop_front();
-            }
-            if let Some(&(t, arrived)) = self.trigger_arrivals.front().filter(|(t, _)| *t == out.cloud.stamp) {
+            // Outputs go out in stamp order: a trigger at or before this one's stamp is answered now or never.
+            let stamp = out.cloud.stamp;
+            if let Some(&(_, arrived)) = self.trigger_arrivals.iter().find(|(t, _)| *t == stamp) {
                 answered.push(arrived.elapsed());
-                self.trigger_arrivals.retain(|(s, _)| *s != t);
             }
+            self.trigger_arrivals.retain(|(t, _)| *t > stamp);
         }
         self.shared.update(|s| {
             s.publish_cpu += cpu;
