@@ -144,7 +144,7 @@ async fn serve(
             fit_log.warn(&m);
         }
     });
-    let worker = worker::spawn_lanes(worker_lanes, on_error, resolved.node.odom_frame.clone());
+    let worker = worker::spawn_lanes(worker_lanes, on_error, resolved.node.odom_frame.clone(), Some(clock.clone()));
     live.start();
 
     let routes: Vec<String> = topics.lanes.iter().map(|l| format!("{} -> {}", l.input, l.output)).collect();

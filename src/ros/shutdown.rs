@@ -68,7 +68,7 @@ fn summary(label: Option<&str>, shared: &Shared, receive: &ReceiveStats, cpu_ms_
          windows_with_tf_poses={} window_resets={} fits_failed={} decode_cpu_ms_per_cloud={:.2} \
          engine_cpu_ms_per_window={:.1} publish_cpu_ms_per_output={:.2} process_cpu_ms_per_cloud={:.1} \
          triggers_answered={} triggers_dropped={} triggers_out_of_span={} triggers_overflow={} \
-         trigger_latency_ms_p50={}",
+         trigger_latency_ms_p50={} stamp_to_publish_ms_p50={}",
         clouds,
         receive.malformed.load(Ordering::Relaxed) + receive.malformed_triggers.load(Ordering::Relaxed),
         e.sweeps_in,
@@ -85,10 +85,11 @@ fn summary(label: Option<&str>, shared: &Shared, receive: &ReceiveStats, cpu_ms_
         per(status.engine_cpu.as_nanos() as f64, status.jobs),
         per(status.publish_cpu.as_nanos() as f64, published),
         cpu_ms_per_cloud,
-        status.trigger_latency.answered,
+        status.trigger_latency.count,
         e.triggers_dropped,
         e.triggers_out_of_span,
         e.triggers_overflow + status.triggers_overflow,
-        status.trigger_latency.median().map_or("none".into(), |d| format!("{:.1}", d.as_secs_f64() * 1e3)),
+        status.trigger_latency.median().map_or("none".into(), |ms| format!("{ms:.1}")),
+        status.stamp_to_publish.median().map_or("none".into(), |ms| format!("{ms:.1}")),
     ));
 }

@@ -20,6 +20,7 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
+use super::clock::NodeClock;
 use crate::cloud::{Cloud, Time};
 use crate::pipeline::tf_buffer::{TfBuffer, Transform};
 use crate::pipeline::{Output, Schedule, Upsampler, UpsamplerStats};
@@ -92,7 +93,9 @@ pub struct WorkerStatus {
     /// Trigger stamps dropped because the queue to the worker held `trigger_queue_depth` already.
     pub triggers_overflow: u64,
     /// From a trigger's arrival to the publication of its sweep.
-    pub trigger_latency: TriggerLatencies,
+    pub trigger_latency: RecentLatencies,
+    /// From a scheduled (factor or rate) synthetic sweep's stamp to its publication, on the node's clock.
+    pub stamp_to_publish: RecentLatencies,
     /// The worker thread has ended (after a shutdown request, or because it died).
     pub stopped: bool,
 }
@@ -254,38 +257,40 @@ struct Served {
     awaiting: VecDeque<(Time, String)>,
     /// Trigger stamps not yet answered and when they arrived, oldest first, at most [`TRIGGER_ARRIVALS_KEPT`].
     trigger_arrivals: VecDeque<(Time, Instant)>,
+    /// The node's clock (sim time where set), for how far behind its stamp a sweep is published.
+    clock: Option<Arc<NodeClock>>,
 }
 
 /// Trigger arrivals kept for the latency of their answers.
 pub const TRIGGER_ARRIVALS_KEPT: usize = 1_024;
-/// Trigger-to-publish latencies kept for their median and maximum.
-pub const TRIGGER_LATENCIES_KEPT: usize = 512;
+/// Latencies kept for their median and maximum.
+pub const LATENCIES_KEPT: usize = 512;
 
-/// The last [`TRIGGER_LATENCIES_KEPT`] trigger-to-publish latencies and how many there were in all.
+/// The last [`LATENCIES_KEPT`] latencies (ms; negative: published before the stamp) and how many there were.
 #[derive(Debug, Clone, Default)]
-pub struct TriggerLatencies {
-    pub recent: VecDeque<Duration>,
-    pub answered: u64,
+pub struct RecentLatencies {
+    pub recent_ms: VecDeque<f64>,
+    pub count: u64,
 }
 
-impl TriggerLatencies {
-    fn record(&mut self, latency: Duration) {
-        self.answered += 1;
-        self.recent.push_back(latency);
-        while self.recent.len() > TRIGGER_LATENCIES_KEPT {
-            self.recent.pop_front();
+impl RecentLatencies {
+    fn record(&mut self, ms: f64) {
+        self.count += 1;
+        self.recent_ms.push_back(ms);
+        while self.recent_ms.len() > LATENCIES_KEPT {
+            self.recent_ms.pop_front();
         }
     }
 
-    /// The median of the recent latencies.
-    pub fn median(&self) -> Option<Duration> {
-        let mut sorted: Vec<Duration> = self.recent.iter().copied().collect();
-        sorted.sort();
+    /// The median of the recent latencies (ms).
+    pub fn median(&self) -> Option<f64> {
+        let mut sorted: Vec<f64> = self.recent_ms.iter().copied().collect();
+        sorted.sort_by(f64::total_cmp);
         (!sorted.is_empty()).then(|| sorted[sorted.len() / 2])
     }
 
-    pub fn max(&self) -> Option<Duration> {
-        self.recent.iter().max().copied()
+    pub fn max(&self) -> Option<f64> {
+        self.recent_ms.iter().copied().max_by(f64::total_cmp)
     }
 }
 
@@ -392,12 +397,14 @@ impl Served {
         }
         let latency = received.map(|r| r.elapsed());
         let (took, cpu) = (started.elapsed(), thread_cpu().saturating_sub(cpu_start));
-        let mut answered = Vec::new();
+        let (mut answered, mut lags) = (Vec::new(), Vec::new());
+        let now = self.clock.as_ref().map(|c| c.now());
         for out in outputs.iter().filter(|o| o.kind == crate::pipeline::OutputKind::Synthetic) {
             // Outputs go out in stamp order: a trigger at or before this one's stamp is answered now or never.
             let stamp = out.cloud.stamp;
-            if let Some(&(_, arrived)) = self.trigger_arrivals.iter().find(|(t, _)| *t == stamp) {
-                answered.push(arrived.elapsed());
+            match self.trigger_arrivals.iter().find(|(t, _)| *t == stamp) {
+                Some(&(_, arrived)) => answered.push(arrived.elapsed().as_secs_f64() * 1e3),
+                None => lags.extend(now.map(|now| (now.as_nanos() - stamp.as_nanos()) as f64 * 1e-6)),
             }
             self.trigger_arrivals.retain(|(t, _)| *t > stamp);
         }
@@ -408,7 +415,8 @@ impl Served {
             }
             s.published += ok;
             s.publish_errors += failed;
-            answered.iter().for_each(|&l| s.trigger_latency.record(l));
+            answered.iter().for_each(|&ms| s.trigger_latency.record(ms));
+            lags.iter().for_each(|&ms| s.stamp_to_publish.record(ms));
             s.last_output_stamp = outputs.last().map(|o| o.cloud.stamp);
             if latency.is_some() {
                 s.last_latency = latency;
@@ -438,12 +446,18 @@ pub fn spawn(
     on_error: ErrorLog,
     fixed_frame: Option<String>,
 ) -> JoinHandle<()> {
-    spawn_lanes(vec![Lane { shared, engine, sink }], on_error, fixed_frame)
+    spawn_lanes(vec![Lane { shared, engine, sink }], on_error, fixed_frame, None)
 }
 
 /// Starts the worker thread serving every lane in turn; the lanes must share one [`Doorbell`]
 /// ([`Shared::with_doorbell`]). Transforms may come on any lane: one buffer places every lane's sweeps.
-pub fn spawn_lanes(lanes: Vec<Lane>, mut on_error: ErrorLog, fixed_frame: Option<String>) -> JoinHandle<()> {
+/// `clock` (the node's) dates each scheduled sweep's publication against its stamp (`stamp_to_publish`).
+pub fn spawn_lanes(
+    lanes: Vec<Lane>,
+    mut on_error: ErrorLog,
+    fixed_frame: Option<String>,
+    clock: Option<Arc<NodeClock>>,
+) -> JoinHandle<()> {
     std::thread::Builder::new()
         .name("upsampler-worker".into())
         .spawn(move || {
@@ -470,6 +484,7 @@ pub fn spawn_lanes(lanes: Vec<Lane>, mut on_error: ErrorLog, fixed_frame: Option
                     newest_received: None,
                     awaiting: VecDeque::new(),
                     trigger_arrivals: VecDeque::new(),
+                    clock: clock.clone(),
                 })
                 .collect();
             'serve: loop {
@@ -514,6 +529,20 @@ pub fn spawn_lanes(lanes: Vec<Lane>, mut on_error: ErrorLog, fixed_frame: Option
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn recent_latencies_keep_the_last_ones_and_their_median() {
+        let mut l = RecentLatencies::default();
+        assert_eq!((l.median(), l.max()), (None, None));
+        for ms in [-20.0, 5.0, 40.0] {
+            l.record(ms);
+        }
+        assert_eq!((l.median(), l.max(), l.count), (Some(5.0), Some(40.0), 3));
+        for _ in 0..LATENCIES_KEPT {
+            l.record(1.0);
+        }
+        assert_eq!((l.recent_ms.len(), l.count, l.max()), (LATENCIES_KEPT, 3 + LATENCIES_KEPT as u64, Some(1.0)));
+    }
     use crate::model::ModelKind;
     use crate::pipeline::{ModelConfig, OutputConfig, OutputKind, UpsamplerConfig};
 
@@ -646,7 +675,7 @@ mod tests {
             })
             .collect();
         let shared: Vec<Arc<Shared>> = lanes.iter().map(|l| l.0.clone()).collect();
-        let handle = spawn_lanes(lanes.into_iter().map(|l| l.2).collect(), Box::new(|_| {}), None);
+        let handle = spawn_lanes(lanes.into_iter().map(|l| l.2).collect(), Box::new(|_| {}), None, None);
         // Both inputs send a sweep every 5 ms, four times faster than one fit (on a loaded machine perhaps not: then
         // every window is fitted, and the counts agree all the same).
         for i in 0..60 {
