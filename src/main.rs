@@ -23,7 +23,8 @@ enum Command {
         json: bool,
     },
     /// Score a model on a recording: the replay protocol (every K-th sweep in, through the engine as `bag` runs
-    /// it, the withheld sweeps scored at full resolution) or, with `--protocol paper`, the papers' protocol.
+    /// it, the withheld sweeps scored at full resolution), the forecast protocol (each withheld sweep predicted
+    /// from the inputs before it) or the papers' protocol.
     Eval(lidar_upsampler::eval::cli::EvalArgs),
     /// Every parameter of the node — name, type, default, range, unit, description — as a table, or the defaults
     /// as a params file.

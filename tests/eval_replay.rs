@@ -5,7 +5,9 @@
 
 mod common;
 
-const SCRIPT: &str = r#"
+/// What both checks share: the bag's clouds and stamps read with rosbags, the scores from their definitions
+/// (scipy's k-d tree), the ground of a withheld sweep.
+const PRELUDE: &str = r#"
 import json, sys
 import numpy as np
 from scipy.spatial import cKDTree
@@ -15,7 +17,7 @@ from rosbags.typesys import Stores, get_typestore
 bag, topic, report_path, sweeps = sys.argv[1:5]
 report = json.load(open(report_path))
 ts = get_typestore(Stores.ROS2_HUMBLE)
-clouds = []
+clouds, stamps = [], []
 with Reader(bag) as reader:
     conns = [c for c in reader.connections if c.topic == topic]
     for conn, _, raw in reader.messages(connections=conns):
@@ -24,6 +26,7 @@ with Reader(bag) as reader:
         data = np.frombuffer(bytes(m.data), dtype=np.uint8).reshape(-1, m.point_step)
         xyz = np.stack([data[:, off[a]:off[a] + 4].copy().view('<f4')[:, 0] for a in 'xyz'], axis=1)
         clouds.append(xyz.astype(np.float64))
+        stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
 
 def scores(pred, truth):
     tp, tt = cKDTree(pred), cKDTree(truth)
@@ -38,21 +41,29 @@ def scores(pred, truth):
 def above(points, g):
     return points[points[:, 2] > g + 0.3]
 
+def ground(truth):
+    zs = np.sort(truth[np.hypot(truth[:, 0], truth[:, 1]) <= 20.0][:, 2])
+    return zs[max(int(np.ceil(0.05 * len(zs))), 1) - 1]
+
+def row_of(row, name, pred, truth, g):
+    cd, f, capped = scores(pred, truth)
+    cd_obj, _, _ = scores(above(pred, g), above(truth, g))
+    row['cd' + name], row['f10' + name], row['cd_obj' + name], row['cd_capped' + name] = cd, f, cd_obj, capped
+"#;
+
+/// The replay check: each synthetic sweep and both real neighbours against the withheld sweep.
+const REPLAY: &str = r#"
 k = report['factor']
 out = []
 for s in report['per_interval']:
     i = s['truth_index']
     truth = clouds[i]
-    near = truth[np.hypot(truth[:, 0], truth[:, 1]) <= 20.0][:, 2]
-    zs = np.sort(near)
-    g = zs[max(int(np.ceil(0.05 * len(zs))), 1) - 1]
+    g = ground(truth)
     prev, nxt = i - i % k, i - i % k + k
     synthetic = np.load(f'{sweeps}/synthetic_{i}.npy').astype(np.float64)
     row = {'truth_index': i}
     for name, pred in [('', synthetic), ('_prev', clouds[prev]), ('_next', clouds[nxt])]:
-        cd, f, capped = scores(pred, truth)
-        cd_obj, _, _ = scores(above(pred, g), above(truth, g))
-        row['cd' + name], row['f10' + name], row['cd_obj' + name], row['cd_capped' + name] = cd, f, cd_obj, capped
+        row_of(row, name, pred, truth, g)
     out.append(row)
 print(json.dumps(out))
 "#;
@@ -94,7 +105,7 @@ fn replay_scores_agree_with_scipy() {
         "the withheld sweeps, in order"
     );
     let theirs = common::run_python(
-        SCRIPT,
+        &format!("{PRELUDE}{REPLAY}"),
         &[bag.to_str().unwrap(), "/pandar64/points", report_path.to_str().unwrap(), sweeps.to_str().unwrap()],
     );
     let theirs = theirs.as_array().unwrap();
@@ -323,57 +334,20 @@ fn the_blend_moves_towards_the_other_sweeps_surface_not_one_sample_on_pandaset()
     assert!(value(&three, "cd_mean") < value(&nearest, "cd_mean"), "CD {} → {}", nearest["cd_mean"], three["cd_mean"]);
 }
 
-const FORECAST_SCRIPT: &str = r#"
-import json, sys
-import numpy as np
-from scipy.spatial import cKDTree
-from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
-
-bag, topic, report_path, sweeps = sys.argv[1:5]
-report = json.load(open(report_path))
-ts = get_typestore(Stores.ROS2_HUMBLE)
-clouds, stamps = [], []
-with Reader(bag) as reader:
-    conns = [c for c in reader.connections if c.topic == topic]
-    for conn, _, raw in reader.messages(connections=conns):
-        m = ts.deserialize_cdr(raw, conn.msgtype)
-        off = {f.name: f.offset for f in m.fields}
-        data = np.frombuffer(bytes(m.data), dtype=np.uint8).reshape(-1, m.point_step)
-        xyz = np.stack([data[:, off[a]:off[a] + 4].copy().view('<f4')[:, 0] for a in 'xyz'], axis=1)
-        clouds.append(xyz.astype(np.float64))
-        stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
-
-def scores(pred, truth):
-    tp, tt = cKDTree(pred), cKDTree(truth)
-    d_pt, _ = tt.query(pred)
-    d_tp, _ = tp.query(truth)
-    cd = np.mean(d_pt ** 2) + np.mean(d_tp ** 2)
-    p, r = np.mean(d_pt <= 0.1), np.mean(d_tp <= 0.1)
-    f = 2 * p * r / (p + r) if p + r > 0 else 0.0
-    capped = np.mean(np.minimum(d_pt ** 2, 1.0)) + np.mean(np.minimum(d_tp ** 2, 1.0))
-    return cd, f, capped
-
-def above(points, g):
-    return points[points[:, 2] > g + 0.3]
-
+/// The forecast check: each forecast, copy-last's sweep and the ego-only sweep against the withheld sweep.
+const FORECAST: &str = r#"
 k = report['factor']
 out = []
 for s in report['per_interval']:
     i = s['truth_index']
     truth = clouds[i]
-    near = truth[np.hypot(truth[:, 0], truth[:, 1]) <= 20.0][:, 2]
-    zs = np.sort(near)
-    g = zs[max(int(np.ceil(0.05 * len(zs))), 1) - 1]
+    g = ground(truth)
     # The newest input strictly before the forecast sweep: the last multiple of k below i.
     last = (i - 1) - (i - 1) % k
     row = {'truth_index': i, 'last_index': last, 'horizon_s': (stamps[i] - stamps[last]) * 1e-9}
     for name, pred in [('', np.load(f'{sweeps}/forecast_{i}.npy')), ('_last', clouds[last]),
                        ('_ego', np.load(f'{sweeps}/ego_{i}.npy'))]:
-        pred = pred.astype(np.float64)
-        cd, f, capped = scores(pred, truth)
-        cd_obj, _, _ = scores(above(pred, g), above(truth, g))
-        row['cd' + name], row['f10' + name], row['cd_obj' + name], row['cd_capped' + name] = cd, f, cd_obj, capped
+        row_of(row, name, pred.astype(np.float64), truth, g)
     out.append(row)
 print(json.dumps(out))
 "#;
@@ -415,7 +389,7 @@ fn forecast_scores_agree_with_scipy() {
     let ours = report["per_interval"].as_array().unwrap();
     // Inputs 0, 2, 4, 6 make the first window: its forecast is sweep 7, then 9 and 11.
     assert_eq!(ours.iter().map(|s| s["truth_index"].as_u64().unwrap()).collect::<Vec<_>>(), vec![7, 9, 11]);
-    let theirs = common::run_python(FORECAST_SCRIPT, &[bag_arg, "/pandar64/points", report_arg, saved]);
+    let theirs = common::run_python(&format!("{PRELUDE}{FORECAST}"), &[bag_arg, "/pandar64/points", report_arg, saved]);
     let theirs = theirs.as_array().unwrap();
     assert_eq!(theirs.len(), ours.len());
     for (a, b) in ours.iter().zip(theirs) {
