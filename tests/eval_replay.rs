@@ -68,6 +68,22 @@ for s in report['per_interval']:
 print(json.dumps(out))
 "#;
 
+/// Every score of one row (`cd`, `cd_obj`, `f10`, `cd_capped`, each with every suffix) ours against scipy's, to
+/// a relative 1e-4.
+fn assert_scores_agree(ours: &serde_json::Value, theirs: &serde_json::Value, suffixes: &[&str]) {
+    for metric in ["cd", "cd_obj", "f10", "cd_capped"] {
+        for suffix in suffixes {
+            let key = format!("{metric}{suffix}");
+            let (x, y) = (ours[&key].as_f64().unwrap(), theirs[&key].as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-4 * y.abs().max(1e-3),
+                "sweep {}: {key} ours {x}, scipy {y}",
+                ours["truth_index"]
+            );
+        }
+    }
+}
+
 #[test]
 fn replay_scores_agree_with_scipy() {
     let dir = tempfile::tempdir().unwrap();
@@ -111,18 +127,7 @@ fn replay_scores_agree_with_scipy() {
     let theirs = theirs.as_array().unwrap();
     assert_eq!(theirs.len(), ours.len());
     for (a, b) in ours.iter().zip(theirs) {
-        for key in ["cd", "cd_obj", "f10", "cd_capped"]
-            .iter()
-            .flat_map(|k| [k.to_string(), format!("{k}_prev"), format!("{k}_next")])
-        {
-            let key = key.as_str();
-            let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
-            assert!(
-                (x - y).abs() <= 1e-4 * y.abs().max(1e-3),
-                "interval {}: {key} ours {x}, scipy {y}",
-                a["truth_index"]
-            );
-        }
+        assert_scores_agree(a, b, &["", "_prev", "_next"]);
         let beats = |key: &str| {
             let (s, p, n) = (a[key].as_f64(), a[format!("{key}_prev")].as_f64(), a[format!("{key}_next")].as_f64());
             s < p && s < n
@@ -396,14 +401,7 @@ fn forecast_scores_agree_with_scipy() {
         assert_eq!(a["last_index"], b["last_index"]);
         let horizon = a["horizon_s"].as_f64().unwrap();
         assert!((horizon - b["horizon_s"].as_f64().unwrap()).abs() < 1e-9 && horizon > 0.05, "{horizon}");
-        for key in ["cd", "cd_obj", "f10", "cd_capped"]
-            .iter()
-            .flat_map(|k| [k.to_string(), format!("{k}_last"), format!("{k}_ego")])
-        {
-            let key = key.as_str();
-            let (x, y) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
-            assert!((x - y).abs() <= 1e-4 * y.abs().max(1e-3), "sweep {}: {key} ours {x}, scipy {y}", a["truth_index"]);
-        }
+        assert_scores_agree(a, b, &["", "_last", "_ego"]);
         assert_eq!(a["wins"].as_bool(), Some(a["cd"].as_f64() < a["cd_last"].as_f64()));
     }
     let mean = |key: &str| ours.iter().map(|s| s[key].as_f64().unwrap()).sum::<f64>() / ours.len() as f64;

@@ -482,14 +482,17 @@ impl Upsampler {
             _ => a,
         };
         self.release_originals_up_to(Some(since));
+        // The trigger stamps taken, as a half-open range [from, to): [a, b), or (since, b] in a forecast.
+        let after = |t: Time| Time::from_nanos(t.as_nanos() + 1);
+        let (from, to) = if forecast { (after(since), after(b)) } else { (a, b) };
         let stamps = match self.config.schedule {
             Schedule::Trigger => {
-                while self.triggers.front().is_some_and(|&t| t < since || (forecast && t == since)) {
+                while self.triggers.front().is_some_and(|&t| t < from) {
                     self.triggers.pop_front();
                     self.stats.triggers_dropped += 1;
                 }
                 let mut due = Vec::new();
-                while let Some(&t) = self.triggers.front().filter(|&&t| t < b || (forecast && t == b)) {
+                while let Some(&t) = self.triggers.front().filter(|&&t| t < to) {
                     due.push(t);
                     self.triggers.pop_front();
                 }
