@@ -298,6 +298,37 @@ fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
     assert!(cd_on < cd_off + 0.0002, "CD {cd_off} → {cd_on}");
 }
 
+/// Sparse rings drawn along the sensor's rays (`src/model/assembly/ring_gap.rs`): KITTI-360 at 16 beams, every other
+/// sweep withheld, `realtime.yaml` as shipped (its rings 1–1.3° apart: every ray rendered onto the interval's two
+/// sweeps) against the same config rendering only the far field. Rendering every ray raises the F-score in every
+/// interval, the mean by more than 0.05 and above the best real neighbour's by as much, and brings the CD below
+/// 0.7 of moving the sweep and below the best neighbour's.
+#[test]
+fn sparse_rings_are_drawn_along_the_sensors_rays_on_kitti_16_beams() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::data("kitti360-3000-16");
+    let never = dir.path().join("never.yaml");
+    std::fs::write(&never, with_setting("config/realtime.yaml", "assembly.render.every_ray_ring_gap", 90.0.into()))
+        .unwrap();
+    let run = |config: &str, name: &str| replay(&bag, "/velodyne_points", config, 12, &dir.path().join(name));
+    let (every, far) = (run("config/realtime.yaml", "every.json"), run(never.to_str().unwrap(), "far.json"));
+    let (a, b) = (every["per_interval"].as_array().unwrap(), far["per_interval"].as_array().unwrap());
+    assert_eq!((a.len(), b.len()), (12, 12));
+    let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
+    for (x, y) in a.iter().zip(b) {
+        eprintln!("interval {}: F {} → {}, CD {} → {}", x["truth_index"], y["f10"], x["f10"], y["cd"], x["cd"]);
+        assert!(value(x, "f10") > value(y, "f10"), "interval {}: F {} → {}", x["truth_index"], y["f10"], x["f10"]);
+    }
+    let (f_every, f_far) = (value(&every, "f10_mean"), value(&far, "f10_mean"));
+    assert!(f_every > f_far + 0.05, "F {f_far} → {f_every}");
+    let best = value(&every, "f10_best_neighbour_mean");
+    assert!(f_every > best + 0.05, "F {f_every} against the best neighbour's {best}");
+    let (cd_every, cd_far) = (value(&every, "cd_mean"), value(&far, "cd_mean"));
+    assert!(cd_every < 0.7 * cd_far, "CD {cd_far} → {cd_every}");
+    let best = value(&every, "cd_best_neighbour_mean");
+    assert!(cd_every < best, "CD {cd_every} against the best neighbour's {best}");
+}
+
 /// The blend towards the weighted mean of the other sweep's 3 nearest points (`src/model/assembly/blend.rs`) in the rigid
 /// default, against its nearest point alone, on PandaSet at 5 Hz (all 19 withheld sweeps). Once the ego car
 /// drives (withheld sweeps 25–37) the two sweeps sample each surface at different spots, and a point moved

@@ -2,8 +2,9 @@
 //! real sweep, whose points earlier stages moved to t (ego-motion, the learned residual).
 //!
 //! One [`Assembler`] runs the same steps for the rigid and the learned models:
-//! 1. [`render`] — the far field drawn along the nearer sweep's own rays from the pose at t (or every ray, when
-//!    `render.min_range` is 0, dropping those that meet nothing);
+//! 1. [`render`] — the far field drawn along the nearer sweep's own rays from the pose at t; where its rings lie
+//!    far apart ([`ring_gap`]) or `render.min_range` is 0, every ray, onto the interval's two sweeps at t,
+//!    dropping those that meet nothing;
 //! 2. [`blend`] — each point moved towards the other sweep's surface by that sweep's share of the time;
 //! 3. [`ground_rays`] — the ground points re-cast along their rays onto the ground the two sweeps show at t;
 //! 4. the points a later stage placed (the moving objects, computed beside steps 2–3);
@@ -19,6 +20,7 @@ pub mod ground_rays;
 pub mod outliers;
 pub mod output;
 pub mod render;
+pub mod ring_gap;
 
 pub use blend::BlendConfig;
 pub use ground_rays::GroundRaysConfig;
@@ -27,6 +29,7 @@ pub use render::RenderConfig;
 
 use nalgebra::Isometry3;
 
+use super::ego::transform_point;
 use super::stages::Stage;
 use crate::cloud::{Cloud, NearestNeighbors, Time};
 use crate::schema::{settings, BLOCK};
@@ -82,6 +85,24 @@ impl Assembler {
         self.blends(weight) || self.config.ground_rays.enabled
     }
 
+    /// Are `nearer`'s rings sparse enough that every one of its rays is drawn, not only the far field? Where they
+    /// lie [`RenderConfig::every_ray_ring_gap`] or more apart (docs/design.md, "Assembly"); `render.min_range` 0
+    /// draws every ray of every sweep.
+    pub fn renders_every_ray(&self, nearer: &Cloud) -> bool {
+        let render = &self.config.render;
+        render.enabled && ring_gap::ring_gap_deg(&nearer.xyz).is_some_and(|gap| gap >= render.every_ray_ring_gap)
+    }
+
+    /// What the interval shows at t, for rendering every ray: the moved sweep and the other one, whose samples
+    /// fill the gaps between the moved rings (on a sparse sensor, most of what a ray meets).
+    fn scene_at_t(&self, moved: Vec<[f32; 3]>, other: &Option<OtherSweep>) -> Vec<[f32; 3]> {
+        let mut scene = moved;
+        if let Some(other) = other {
+            scene.extend(other.points.iter().map(|p| transform_point(&other.to_sensor, p)));
+        }
+        scene
+    }
+
     /// The sweep at `stamp` from the real sweep `nearer`, whose points, moved to t and seen from the sensor at t,
     /// are `moved` (in `nearer`'s order). `other` is the interval's other sweep (`None`: nothing to blend towards
     /// or to take the ground from); `placed` runs beside the blend and the ground re-cast, and the points it
@@ -100,11 +121,20 @@ impl Assembler {
         let (kept, xyz) = Stage::Render.time(|| {
             if !render.enabled {
                 (None, moved)
-            } else if render.min_range > 0.0 {
-                (None, render::render_far(&nearer.xyz, &moved, render))
-            } else {
-                let (kept, xyz) = render::render(&nearer.xyz, &moved, render);
+            } else if self.renders_every_ray(nearer) {
+                let sparse = RenderConfig {
+                    min_range: 0.0,
+                    edge_min: render.sparse_edge_min,
+                    max_shift: render.sparse_max_shift,
+                    ..*render
+                };
+                let scene = self.scene_at_t(moved.clone(), &other);
+                (None, render::render_near_moved(&nearer.xyz, &moved, &scene, &sparse))
+            } else if render.min_range == 0.0 {
+                let (kept, xyz) = render::render(&nearer.xyz, &self.scene_at_t(moved, &other), render);
                 (Some(kept), xyz)
+            } else {
+                (None, render::render_far(&nearer.xyz, &moved, render))
             }
         });
         let subset: Option<Vec<[f32; 3]>> = kept.as_ref().map(|kept| kept.iter().map(|&i| nearer.xyz[i]).collect());

@@ -19,11 +19,12 @@
 //! ground rings far out, metres apart in range: the open problem of grazing ground); with only one of them (a ray beyond the scene's
 //! outermost ring), its range along the ray.
 //!
-//! Inside the engine every ray rendered loses to the moved, blended sweep on PandaSet (its deskewed sweeps' rays
-//! do not start at the origin, and near surfaces, the ground above all, are where occlusion steps and grazing
-//! incidence are). What the configs use is [`render_far`]: only the far field, where a moved sweep's sparse
-//! samples sit between the rays the sensor fires at t, and only where the rendered point stays near the moved
-//! one.
+//! Which rays are rendered depends on the sensor ([`super::Assembler::renders_every_ray`]). Where its rings lie
+//! close, every ray rendered loses to the moved, blended sweep (PandaSet: its deskewed sweeps' rays do not start
+//! at the origin, and near surfaces, the ground above all, are where occlusion steps and grazing incidence are),
+//! and only the far field is drawn ([`render_far`]): where a moved sweep's sparse samples sit between the rays
+//! the sensor fires at t, and only where the rendered point stays near the moved one. Where the rings lie far
+//! apart every ray is drawn ([`render`]), onto the interval's two sweeps at t.
 
 use rayon::prelude::*;
 
@@ -43,6 +44,10 @@ settings! {
         /// (horizontally); every other ray, and every ray that meets nothing, keeps its moved point, so the sweep
         /// keeps its points, order and count. 0: render every ray and drop those that meet nothing.
         pub min_range: f32 = 40.0 => real(0.0, 1000.0).unit("m"),
+        /// Render every ray, onto the interval's two sweeps at t, when the nearer sweep's rings lie at least this
+        /// far apart in elevation (the median step, [`super::ring_gap`]): sparse sensors, whose moved rings land
+        /// between the rings the sensor draws at t. 90: never (only `min_range` decides).
+        pub every_ray_ring_gap: f32 = 0.7 => real(0.0, 90.0).unit("deg"),
         /// In the far field, a rendered point farther than this from the moved point is another surface (an
         /// occlusion edge, a gap in the scene): the ray keeps its moved point.
         pub max_shift: f32 = 0.3 => above(0.0, 100.0).unit("m").advanced(),
@@ -54,6 +59,12 @@ settings! {
         pub edge_ratio: f32 = 0.01 => above(0.0, 10.0).advanced(),
         /// ... or by more than this, whichever is larger.
         pub edge_min: f32 = 0.3 => above(0.0, 100.0).unit("m").advanced(),
+        /// The same, where every ray is rendered because the rings lie far apart: adjacent sparse rings on the
+        /// ground lie metres apart in range, and a smaller step takes the nearer ring's range for the ray's.
+        pub sparse_edge_min: f32 = 3.0 => above(0.0, 100.0).unit("m").advanced(),
+        /// Where every ray is rendered, a rendered point farther than this from the ray's moved point is another
+        /// surface, or none: the ray keeps its moved point.
+        pub sparse_max_shift: f32 = 4.0 => above(0.0, 100.0).unit("m").advanced(),
         /// Interpolate between the scene points above and below a ray (off: the nearest one in angle, along the
         /// ray).
         pub interpolate: bool = true => switch().advanced(),
@@ -239,12 +250,22 @@ pub const FAR_SCENE_SHARE: f32 = 0.75;
 /// rare ray that meets another surface costs more than the rest gain; with the whole moved sweep as the scene
 /// (near points too) the gain is smaller and the view costs more (docs/design.md, "Assembly").
 pub fn render_far(rays: &[[f32; 3]], moved: &[[f32; 3]], config: &RenderConfig) -> Vec<[f32; 3]> {
+    render_near_moved(rays, moved, moved, config)
+}
+
+/// [`render_far`] onto `scene` (in the sensor frame at t), which holds the moved points and may hold more.
+pub fn render_near_moved(
+    rays: &[[f32; 3]],
+    moved: &[[f32; 3]],
+    scene: &[[f32; 3]],
+    config: &RenderConfig,
+) -> Vec<[f32; 3]> {
     assert_eq!(rays.len(), moved.len(), "one ray per moved point");
     let (min2, max2) = (config.min_range * config.min_range, config.max_shift * config.max_shift);
     // A far ray's rendered point lies within `max_shift` of its far moved point: the scene it meets is the far
     // field (from FAR_SCENE_SHARE of `min_range` on), a fifth of a sweep to bin and sort.
     let from2 = min2 * FAR_SCENE_SHARE * FAR_SCENE_SHARE;
-    let far: Vec<[f32; 3]> = moved.par_iter().filter(|p| p[0] * p[0] + p[1] * p[1] >= from2).copied().collect();
+    let far: Vec<[f32; 3]> = scene.par_iter().filter(|p| p[0] * p[0] + p[1] * p[1] >= from2).copied().collect();
     let view = SceneView::new(&far, config.column_deg);
     moved
         .par_iter()
@@ -355,10 +376,9 @@ mod tests {
         // ground (z = −1.8), on its own ray.
         let scene = ground_rings(0.7);
         let rays = ground_rings(0.0);
-        // The few left pair points of two different azimuth columns. Adjacent ground rings far
-        // out differ in range by metres: with the default occlusion step they count as two surfaces and are not
-        // interpolated (the renderer's weakness on grazing ground, and one reason the engine renders only the far
-        // field). Here the step is opened so that the crossing itself is what is tested.
+        // The few left pair points of two different azimuth columns. Adjacent ground rings far out differ in
+        // range by more than the default occlusion step: they count as two surfaces and are not interpolated (the
+        // renderer's weakness on grazing ground). Here the step is opened so that the crossing itself is tested.
         let config = RenderConfig { edge_ratio: 10.0, ..Default::default() };
         let (kept, xyz) = render(&rays, &scene, &config);
         assert!(kept.len() > rays.len() * 99 / 100, "{} of {} rays kept", kept.len(), rays.len());
