@@ -302,13 +302,13 @@ fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
 /// sweep withheld, `realtime.yaml` as shipped (its rings 1–1.3° apart: every ray rendered onto the interval's two
 /// sweeps) against the same config rendering only the far field. Rendering every ray raises the F-score in every
 /// interval, the mean by more than 0.05 and above the best real neighbour's by as much, and brings the CD below
-/// 0.7 of moving the sweep and below the best neighbour's.
+/// 0.7 of the far-field assembly's and below the best neighbour's.
 #[test]
 fn sparse_rings_are_drawn_along_the_sensors_rays_on_kitti_16_beams() {
     let dir = tempfile::tempdir().unwrap();
     let bag = common::data("kitti360-3000-16");
     let never = dir.path().join("never.yaml");
-    std::fs::write(&never, with_setting("config/realtime.yaml", "assembly.render.every_ray_ring_gap", 90.0.into()))
+    std::fs::write(&never, with_setting("config/realtime.yaml", "assembly.render.every_ray_ring_gap", 180.0.into()))
         .unwrap();
     let run = |config: &str, name: &str| replay(&bag, "/velodyne_points", config, 12, &dir.path().join(name));
     let (every, far) = (run("config/realtime.yaml", "every.json"), run(never.to_str().unwrap(), "far.json"));

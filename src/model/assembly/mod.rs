@@ -3,8 +3,9 @@
 //!
 //! One [`Assembler`] runs the same steps for the rigid and the learned models:
 //! 1. [`render`] — the far field drawn along the nearer sweep's own rays from the pose at t; where its rings lie
-//!    far apart ([`ring_gap`]) or `render.min_range` is 0, every ray, onto the interval's two sweeps at t,
-//!    dropping those that meet nothing;
+//!    far apart ([`ring_gap`]), every ray, onto the interval's two sweeps at t (a ray whose rendered point lies
+//!    far from its moved one keeps the moved point); with `render.min_range` 0, every ray of every sweep, dropping
+//!    those that meet nothing;
 //! 2. [`blend`] — each point moved towards the other sweep's surface by that sweep's share of the time;
 //! 3. [`ground_rays`] — the ground points re-cast along their rays onto the ground the two sweeps show at t;
 //! 4. the points a later stage placed (the moving objects, computed beside steps 2–3);
@@ -80,23 +81,24 @@ impl Assembler {
         self.config.blend.enabled && weight > 0.0
     }
 
-    /// Does such a sweep read the other sweep at all (to blend, or for the ground at t)?
+    /// Does such a sweep read the other sweep at all (to blend, for the ground at t, or as part of the scene a
+    /// sparse sweep's rays are rendered onto)?
     pub fn reads_other(&self, weight: f32) -> bool {
-        self.blends(weight) || self.config.ground_rays.enabled
+        self.blends(weight) || self.config.ground_rays.enabled || self.config.render.enabled
     }
 
-    /// Are `nearer`'s rings sparse enough that every one of its rays is drawn, not only the far field? Where they
-    /// lie [`RenderConfig::every_ray_ring_gap`] or more apart (docs/design.md, "Assembly"); `render.min_range` 0
-    /// draws every ray of every sweep.
-    pub fn renders_every_ray(&self, nearer: &Cloud) -> bool {
+    /// Do `nearer`'s rings lie far enough apart ([`RenderConfig::every_ray_ring_gap`]; docs/design.md,
+    /// "Assembly") that every one of its rays is drawn, not only the far field?
+    fn rings_are_sparse(&self, nearer: &Cloud) -> bool {
         let render = &self.config.render;
         render.enabled && ring_gap::ring_gap_deg(&nearer.xyz).is_some_and(|gap| gap >= render.every_ray_ring_gap)
     }
 
     /// What the interval shows at t, for rendering every ray: the moved sweep and the other one, whose samples
     /// fill the gaps between the moved rings (on a sparse sensor, most of what a ray meets).
-    fn scene_at_t(&self, moved: Vec<[f32; 3]>, other: &Option<OtherSweep>) -> Vec<[f32; 3]> {
-        let mut scene = moved;
+    fn scene_at_t(moved: &[[f32; 3]], other: Option<&OtherSweep>) -> Vec<[f32; 3]> {
+        let mut scene = Vec::with_capacity(moved.len() + other.map_or(0, |o| o.points.len()));
+        scene.extend_from_slice(moved);
         if let Some(other) = other {
             scene.extend(other.points.iter().map(|p| transform_point(&other.to_sensor, p)));
         }
@@ -121,17 +123,17 @@ impl Assembler {
         let (kept, xyz) = Stage::Render.time(|| {
             if !render.enabled {
                 (None, moved)
-            } else if self.renders_every_ray(nearer) {
+            } else if self.rings_are_sparse(nearer) {
                 let sparse = RenderConfig {
                     min_range: 0.0,
                     edge_min: render.sparse_edge_min,
                     max_shift: render.sparse_max_shift,
                     ..*render
                 };
-                let scene = self.scene_at_t(moved.clone(), &other);
-                (None, render::render_near_moved(&nearer.xyz, &moved, &scene, &sparse))
+                let scene = Self::scene_at_t(&moved, other.as_ref());
+                (None, render::render_onto(&nearer.xyz, &moved, &scene, &sparse))
             } else if render.min_range == 0.0 {
-                let (kept, xyz) = render::render(&nearer.xyz, &self.scene_at_t(moved, &other), render);
+                let (kept, xyz) = render::render(&nearer.xyz, &Self::scene_at_t(&moved, other.as_ref()), render);
                 (Some(kept), xyz)
             } else {
                 (None, render::render_far(&nearer.xyz, &moved, render))
@@ -201,6 +203,71 @@ mod tests {
 
     fn nothing() -> Placed {
         Vec::new()
+    }
+
+    /// A 16-beam sensor 1.8 m over flat ground with a wall 15 m ahead, seen from `x` along the x axis: rings 2°
+    /// apart from −15°, 0.5° azimuth steps over ±40°.
+    fn sparse_sweep(x: f32) -> Vec<[f32; 3]> {
+        let mut out = Vec::new();
+        for k in 0..=160 {
+            let az = (-40.0 + 0.5 * k as f32).to_radians();
+            for b in 0..16 {
+                let el = (-15.0 + 2.0 * b as f32).to_radians();
+                let d = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()];
+                let to_ground = if d[2] < 0.0 { 1.8 / -d[2] } else { f32::INFINITY };
+                let to_wall = (15.0 - x) / d[0];
+                let r = to_ground.min(to_wall);
+                out.push([d[0] * r, d[1] * r, d[2] * r]);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn sparse_rings_are_drawn_along_the_rays_from_the_pose_at_t() {
+        // The nearer sweep from x = 0, the other from x = 1, the synthetic one at x = 0.5. Moved by ego-motion,
+        // its rings lie where the sensor at t draws none (the wall's 0.5 m nearer: each ring 2 % lower or higher
+        // on it); drawn along its rays they lie where the sensor at t sees the wall and the ground.
+        let sparse =
+            AssemblyConfig { blend: BlendConfig { enabled: false, ..Default::default() }, ..Default::default() };
+        let mut dense = sparse;
+        dense.render.every_ray_ring_gap = 180.0;
+        let nearer = Cloud::from_xyz("lidar", Time::from_nanos(0), sparse_sweep(0.0));
+        assert!(ring_gap::ring_gap_deg(&nearer.xyz).unwrap() >= sparse.render.every_ray_ring_gap);
+        let moved: Vec<[f32; 3]> = nearer.xyz.iter().map(|p| [p[0] - 0.5, p[1], p[2]]).collect();
+        let (other_points, truth) = (sparse_sweep(1.0), sparse_sweep(0.5));
+        let other = || OtherSweep {
+            points: &other_points,
+            tree: None,
+            to_sensor: Isometry3::translation(0.5, 0.0, 0.0),
+            weight: 0.5,
+        };
+        // The mean distance from the inner beams' points to the nearest point of the sweep at t.
+        let error = |out: &Cloud| -> f32 {
+            assert_eq!(out.len(), nearer.len(), "every ray kept, in order");
+            let inner = |i: usize| (2..14).contains(&(i % 16)) && (20..140).contains(&(i / 16));
+            let nearest = |p: &[f32; 3]| {
+                truth
+                    .iter()
+                    .map(|t| (p[0] - t[0]).powi(2) + (p[1] - t[1]).powi(2) + (p[2] - t[2]).powi(2))
+                    .fold(f32::INFINITY, f32::min)
+            };
+            let errs: Vec<f32> =
+                out.xyz.iter().enumerate().filter(|(i, _)| inner(*i)).map(|(_, p)| nearest(p).sqrt()).collect();
+            errs.iter().sum::<f32>() / errs.len() as f32
+        };
+        let stamp = Time::from_nanos(50_000_000);
+        let placed = || vec![(3u32, [9.0, 9.0, 9.0])];
+        let drawn = Assembler::new(sparse).assemble(&nearer, moved.clone(), Some(other()), placed, stamp);
+        assert_eq!(drawn.xyz[3], [9.0, 9.0, 9.0], "a placed point goes last");
+        let moved_only = Assembler::new(dense).assemble(&nearer, moved.clone(), Some(other()), nothing, stamp);
+        let alone = Assembler::new(sparse).assemble(&nearer, moved, None, nothing, stamp);
+        let (drawn, moved_only, alone) = (error(&drawn), error(&moved_only), error(&alone));
+        eprintln!("drawn {drawn} m, moved {moved_only} m, drawn onto the moved sweep alone {alone} m");
+        assert!(drawn < 0.5 * moved_only, "drawn {drawn} m against moved {moved_only} m");
+        // Without the other sweep the scene is the moved rings alone: a ray between two of them on the ground
+        // takes the nearer one's range (their ranges differ by more than the occlusion step).
+        assert!(alone < moved_only && drawn < 0.5 * alone, "onto the moved sweep alone {alone} m, drawn {drawn} m");
     }
 
     #[test]

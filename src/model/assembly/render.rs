@@ -19,12 +19,13 @@
 //! ground rings far out, metres apart in range: the open problem of grazing ground); with only one of them (a ray beyond the scene's
 //! outermost ring), its range along the ray.
 //!
-//! Which rays are rendered depends on the sensor ([`super::Assembler::renders_every_ray`]). Where its rings lie
+//! Which rays are rendered depends on the sensor (the assembler reads its ring spacing). Where its rings lie
 //! close, every ray rendered loses to the moved, blended sweep (PandaSet: its deskewed sweeps' rays do not start
 //! at the origin, and near surfaces, the ground above all, are where occlusion steps and grazing incidence are),
 //! and only the far field is drawn ([`render_far`]): where a moved sweep's sparse samples sit between the rays
 //! the sensor fires at t, and only where the rendered point stays near the moved one. Where the rings lie far
-//! apart every ray is drawn ([`render`]), onto the interval's two sweeps at t.
+//! apart every ray is drawn ([`render_onto`]), onto the interval's two sweeps at t, and a ray whose rendered point
+//! lies far from its moved one keeps the moved point.
 
 use rayon::prelude::*;
 
@@ -42,12 +43,13 @@ settings! {
         pub enabled: bool = true => switch(),
         /// Render only the far field: the rays whose moved point lies at least this far from the sensor
         /// (horizontally); every other ray, and every ray that meets nothing, keeps its moved point, so the sweep
-        /// keeps its points, order and count. 0: render every ray and drop those that meet nothing.
+        /// keeps its points, order and count. 0: render every ray and drop those that meet nothing (a sweep whose
+        /// rings are sparse is drawn as `every_ray_ring_gap` says, whatever this is).
         pub min_range: f32 = 40.0 => real(0.0, 1000.0).unit("m"),
         /// Render every ray, onto the interval's two sweeps at t, when the nearer sweep's rings lie at least this
-        /// far apart in elevation (the median step, [`super::ring_gap`]): sparse sensors, whose moved rings land
-        /// between the rings the sensor draws at t. 90: never (only `min_range` decides).
-        pub every_ray_ring_gap: f32 = 0.7 => real(0.0, 90.0).unit("deg"),
+        /// far apart in elevation (the median step between a firing column's points): sparse sensors, whose
+        /// moved rings land between the rings the sensor draws at t. 180: never (only `min_range` decides).
+        pub every_ray_ring_gap: f32 = 0.7 => real(0.0, 180.0).unit("deg"),
         /// In the far field, a rendered point farther than this from the moved point is another surface (an
         /// occlusion edge, a gap in the scene): the ray keeps its moved point.
         pub max_shift: f32 = 0.3 => above(0.0, 100.0).unit("m").advanced(),
@@ -250,20 +252,17 @@ pub const FAR_SCENE_SHARE: f32 = 0.75;
 /// rare ray that meets another surface costs more than the rest gain; with the whole moved sweep as the scene
 /// (near points too) the gain is smaller and the view costs more (docs/design.md, "Assembly").
 pub fn render_far(rays: &[[f32; 3]], moved: &[[f32; 3]], config: &RenderConfig) -> Vec<[f32; 3]> {
-    render_near_moved(rays, moved, moved, config)
+    render_onto(rays, moved, moved, config)
 }
 
-/// [`render_far`] onto `scene` (in the sensor frame at t), which holds the moved points and may hold more.
-pub fn render_near_moved(
-    rays: &[[f32; 3]],
-    moved: &[[f32; 3]],
-    scene: &[[f32; 3]],
-    config: &RenderConfig,
-) -> Vec<[f32; 3]> {
+/// [`render_far`] onto `scene` (in the sensor frame at t), which holds the moved points and may hold more: a ray
+/// whose moved point lies nearer than `min_range`, that meets nothing, or whose rendered point lies more than
+/// `max_shift` from its moved point keeps the moved point.
+pub fn render_onto(rays: &[[f32; 3]], moved: &[[f32; 3]], scene: &[[f32; 3]], config: &RenderConfig) -> Vec<[f32; 3]> {
     assert_eq!(rays.len(), moved.len(), "one ray per moved point");
     let (min2, max2) = (config.min_range * config.min_range, config.max_shift * config.max_shift);
     // A far ray's rendered point lies within `max_shift` of its far moved point: the scene it meets is the far
-    // field (from FAR_SCENE_SHARE of `min_range` on), a fifth of a sweep to bin and sort.
+    // field (from FAR_SCENE_SHARE of `min_range` on; in `render_far`, a fifth of a sweep to bin and sort).
     let from2 = min2 * FAR_SCENE_SHARE * FAR_SCENE_SHARE;
     let far: Vec<[f32; 3]> = scene.par_iter().filter(|p| p[0] * p[0] + p[1] * p[1] >= from2).copied().collect();
     let view = SceneView::new(&far, config.column_deg);

@@ -1,17 +1,17 @@
 //! Ring spacing: how far apart in elevation a sweep's rings lie, read from its own points.
 //!
-//! A spinning LiDAR draws one ring per beam. Where the rings lie close (a Pandar64's 0.17° in its dense band), a
-//! sweep moved rigidly to t puts its rings near rings the sensor draws at t; where they lie far apart (an
-//! HDL-64E's 0.4°, 1.7° at 16 beams, 10° and more at 8), the moved rings land between the sensor's and only
-//! drawing the sweep along the sensor's own rays puts points where the real sweep has them
+//! A spinning LiDAR draws one ring per beam. Where the rings lie close (a Pandar64's 0.17° in its dense band, an
+//! HDL-64E's 0.45°), a sweep moved rigidly to t puts its rings near rings the sensor draws at t; where they lie
+//! far apart (1.0–1.3° on the shared 16-beam bag, 11° on an 8-beam OS0), the moved rings land between the
+//! sensor's and only drawing the sweep along the sensor's own rays puts points where the real sweep has them
 //! ([`super::render`]). The spacing is measured per sweep, so no sensor model or beam field is needed: in thin
 //! azimuth wedges ([`WEDGE_HALF_WIDTH`] either side of the four axes) the points of one firing column are sorted by
 //! elevation, and the median step between neighbours that are not the same ring ([`SAME_RING_DEG`]) is the
-//! spacing. The median ignores missing returns (sky, glass: a double step) and the steps between a ring's own
-//! points in a wedge (which are nearly zero and left out).
+//! spacing. The median holds while most steps are between adjacent rings (a missing return, off the sky or glass,
+//! makes one double step), and the steps between a ring's own points in a wedge are nearly zero and left out.
 
-/// Half the azimuth width (rad) of a wedge: wide enough that every ring has a point in it at 2048 columns per
-/// turn and fewer, narrow enough that the sensor's tilt and a deskewed sweep's drift stay far below a ring step.
+/// Half the azimuth width (rad) of a wedge: wide enough that every ring has a point in it down to about 520
+/// columns per turn, narrow enough that the sensor's tilt and a deskewed sweep's drift stay far below a ring step.
 pub const WEDGE_HALF_WIDTH: f32 = 0.006;
 /// Elevation steps below this (degrees) are between two points of one ring.
 pub const SAME_RING_DEG: f32 = 0.05;
@@ -28,8 +28,7 @@ pub fn ring_gap_deg(xyz: &[[f32; 3]]) -> Option<f32> {
     for p in xyz {
         let [x, y, z] = *p;
         let horizontal2 = x * x + y * y;
-        // Also skips a point that is not finite (a NaN compares false).
-        if horizontal2.is_nan() || horizontal2 < min2 || !z.is_finite() {
+        if !(horizontal2.is_finite() && z.is_finite()) || horizontal2 < min2 {
             continue;
         }
         let (w, along, across) = if x.abs() >= y.abs() {
@@ -102,6 +101,18 @@ mod tests {
     fn one_ring_or_none_has_no_gap() {
         assert_eq!(ring_gap_deg(&sweep(1, 1.0)), None);
         assert_eq!(ring_gap_deg(&[]), None);
-        assert_eq!(ring_gap_deg(&[[f32::NAN, 0.0, 0.0], [1.0, 0.0, 0.0]]), None);
+    }
+
+    #[test]
+    fn points_that_are_not_finite_are_left_out() {
+        // Sixteen rings 4° apart: a wedge holds 16 elevations, and 40 stray ones would move the median.
+        let mut points = sweep(16, 4.0);
+        for k in 0..40 {
+            let v = k as f32;
+            points.push([f32::INFINITY, 0.01 * v, 1.0]);
+            points.push([20.0, 0.01 * v, f32::NAN]);
+            points.push([f32::NEG_INFINITY, f32::NAN, -v]);
+        }
+        assert!((ring_gap_deg(&points).unwrap() - 4.0).abs() < 0.01);
     }
 }
