@@ -197,8 +197,27 @@ fn replay(
     serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap()
 }
 
-/// The replay reports of `config` as it is and with its switch `enabled` off ([`with_setting`]), over the first
-/// `intervals` withheld sweeps of the shared bag `bag`'s `topic`.
+/// The replay reports of `config` as it is and with its setting `name` set to `value` ([`with_setting`]), over the
+/// first `intervals` withheld sweeps of the shared bag `bag`'s `topic`.
+fn as_is_and_with(
+    bag: &str,
+    topic: &str,
+    config: &str,
+    (name, value): (&str, serde_norway::Value),
+    intervals: usize,
+) -> (serde_json::Value, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::data(bag);
+    let changed = dir.path().join("changed.yaml");
+    std::fs::write(&changed, with_setting(config, name, value)).unwrap();
+    let run = |config: &str, name: &str| replay(&bag, topic, config, intervals, &dir.path().join(name));
+    let reports = (run(config, "as_is.json"), run(changed.to_str().unwrap(), "changed.json"));
+    assert_eq!(reports.0["per_interval"].as_array().unwrap().len(), intervals);
+    assert_eq!(reports.1["per_interval"].as_array().unwrap().len(), intervals);
+    reports
+}
+
+/// [`as_is_and_with`] the switch `enabled` off.
 fn with_and_without(
     bag: &str,
     topic: &str,
@@ -206,15 +225,7 @@ fn with_and_without(
     enabled: &str,
     intervals: usize,
 ) -> (serde_json::Value, serde_json::Value) {
-    let dir = tempfile::tempdir().unwrap();
-    let bag = common::data(bag);
-    let off = dir.path().join("off.yaml");
-    std::fs::write(&off, with_setting(config, enabled, false.into())).unwrap();
-    let run = |config: &str, name: &str| replay(&bag, topic, config, intervals, &dir.path().join(name));
-    let reports = (run(config, "on.json"), run(off.to_str().unwrap(), "off.json"));
-    assert_eq!(reports.0["per_interval"].as_array().unwrap().len(), intervals);
-    assert_eq!(reports.1["per_interval"].as_array().unwrap().len(), intervals);
-    reports
+    as_is_and_with(bag, topic, config, (enabled, false.into()), intervals)
 }
 
 /// The ground re-cast (`src/model/assembly/ground_rays.rs`) on a raw scan: KITTI-360's Velodyne sweeps, every other one
@@ -305,15 +316,9 @@ fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
 /// 0.7 of the far-field assembly's and below the best neighbour's.
 #[test]
 fn sparse_rings_are_drawn_along_the_sensors_rays_on_kitti_16_beams() {
-    let dir = tempfile::tempdir().unwrap();
-    let bag = common::data("kitti360-3000-16");
-    let never = dir.path().join("never.yaml");
-    std::fs::write(&never, with_setting("config/realtime.yaml", "assembly.render.every_ray_ring_gap", 180.0.into()))
-        .unwrap();
-    let run = |config: &str, name: &str| replay(&bag, "/velodyne_points", config, 12, &dir.path().join(name));
-    let (every, far) = (run("config/realtime.yaml", "every.json"), run(never.to_str().unwrap(), "far.json"));
+    let never = ("assembly.render.every_ray_ring_gap", 180.0.into());
+    let (every, far) = as_is_and_with("kitti360-3000-16", "/velodyne_points", "config/realtime.yaml", never, 12);
     let (a, b) = (every["per_interval"].as_array().unwrap(), far["per_interval"].as_array().unwrap());
-    assert_eq!((a.len(), b.len()), (12, 12));
     let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
     for (x, y) in a.iter().zip(b) {
         eprintln!("interval {}: F {} → {}, CD {} → {}", x["truth_index"], y["f10"], x["f10"], y["cd"], x["cd"]);
@@ -336,16 +341,11 @@ fn sparse_rings_are_drawn_along_the_sensors_rays_on_kitti_16_beams() {
 /// interval, and the CD falls in nearly every interval.
 #[test]
 fn the_blend_moves_towards_the_other_sweeps_surface_not_one_sample_on_pandaset() {
-    let dir = tempfile::tempdir().unwrap();
-    let bag = common::data("pandaset-002");
     let defaults = lidar_upsampler::model::ModelSettings::default();
     assert_eq!(defaults.assembly.blend.neighbors, 3, "the default blends towards 3 neighbours");
-    let one = dir.path().join("one.yaml");
-    std::fs::write(&one, with_setting("config/default.yaml", "assembly.blend.neighbors", 1.into())).unwrap();
-    let run = |config: &str, name: &str| replay(&bag, "/pandar64/points", config, 19, &dir.path().join(name));
-    let (three, nearest) = (run("config/default.yaml", "three.json"), run(one.to_str().unwrap(), "one.json"));
+    let one = ("assembly.blend.neighbors", 1.into());
+    let (three, nearest) = as_is_and_with("pandaset-002", "/pandar64/points", "config/default.yaml", one, 19);
     let (a, b) = (three["per_interval"].as_array().unwrap(), nearest["per_interval"].as_array().unwrap());
-    assert_eq!((a.len(), b.len()), (19, 19));
     let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
     for (x, y) in a.iter().zip(b) {
         eprintln!("interval {}: F {} → {}, CD {} → {}", x["truth_index"], y["f10"], x["f10"], y["cd"], x["cd"]);
