@@ -1,4 +1,5 @@
-//! Ground rays: the ground points of a synthetic sweep re-cast along the sensor's own rays onto the ground at t.
+//! Ground rays: the ground points of a synthetic sweep re-cast along the sensor's own rays onto the ground at t
+//! (where the rings lie far apart, kept at their own ranges: [`keep_own_ground`]).
 //!
 //! A spinning LiDAR draws its ground rings at fixed distances from itself: ring radius is set by the beam's
 //! elevation and the sensor's height. Moving a real sweep rigidly to the pose at t moves its rings with it, half
@@ -246,6 +247,36 @@ pub fn recast_ground(
     use crate::model::ego::transform_point;
     let other_at_t: Vec<[f32; 3]> = other.par_iter().map(|p| transform_point(other_to_t, p)).collect();
     GroundPlanes::fit_parts(&[points, &other_at_t], config).recast(points, rays, config)
+}
+
+/// The ground of a sparse sweep at t: each point of `rays` (the nearer sweep in its own frame) that lies on the
+/// ground that sweep shows keeps its own position in `points` (the sensor frame at t, one per ray). Returns how
+/// many did.
+///
+/// With rings 1° or more apart the ground at t is known only on the rings the interval's sweeps drew, and the
+/// sensor at t draws its own between them: the landing cell of a re-cast ray mostly holds no plane, and one fitted
+/// across a ring from two sweeps turns a small roll error into metres of range on the grazing rings. On level
+/// ground a sensor that keeps its height and attitude meets the ground along each ray at the same range, whatever
+/// its motion: that range is the best the sweep knows, and no pose error can move it. The ground is the sweep's
+/// own, fitted in its own frame as [`GroundPlanes::fit`] does; a wall's lowest ring, alone at its height in its
+/// cells, passes for ground there and keeps its range too.
+pub fn keep_own_ground(points: &mut [[f32; 3]], rays: &[[f32; 3]], config: &GroundRaysConfig) -> usize {
+    let own = GroundPlanes::fit(rays, config);
+    let band = config.band as f64;
+    points
+        .par_iter_mut()
+        .zip(rays.par_iter())
+        .map(|(point, ray)| {
+            let (x, y, z) = (ray[0] as f64, ray[1] as f64, ray[2] as f64);
+            match own.at(x, y) {
+                Some(plane) if (z - plane.height(x, y)).abs() <= band => {
+                    *point = *ray;
+                    1
+                }
+                _ => 0,
+            }
+        })
+        .sum()
 }
 
 /// The sweep's overall ground slope (a, b): a plane fitted to the candidates of all cells, refitted four times to

@@ -3,11 +3,12 @@
 //!
 //! One [`Assembler`] runs the same steps for the rigid and the learned models:
 //! 1. [`render`] — the far field drawn along the nearer sweep's own rays from the pose at t; where its rings lie
-//!    far apart ([`ring_gap`]), every ray, onto the interval's two sweeps at t (a ray whose rendered point lies
-//!    far from its moved one keeps the moved point); with `render.min_range` 0, every ray of every sweep, dropping
-//!    those that meet nothing;
+//!    far apart ([`ring_gap`]) but within reach of a ray between two of them, every ray, onto the interval's two
+//!    sweeps at t (a ray whose rendered point lies far from its moved one keeps the moved point); with
+//!    `render.min_range` 0, every ray of every sweep, dropping those that meet nothing;
 //! 2. [`blend`] — each point moved towards the other sweep's surface by that sweep's share of the time;
-//! 3. [`ground_rays`] — the ground points re-cast along their rays onto the ground the two sweeps show at t;
+//! 3. [`ground_rays`] — the ground points re-cast along their rays onto the ground the two sweeps show at t; on a
+//!    sweep whose rings lie far apart, kept at their own ranges;
 //! 4. the points a later stage placed (the moving objects, computed beside steps 2–3);
 //! 5. [`output`] — the real sweep's layout, fields and per-point times, with the geometric fields (range, beam
 //!    via [`beams`]) recomputed;
@@ -33,12 +34,17 @@ use nalgebra::Isometry3;
 use super::ego::transform_point;
 use super::stages::Stage;
 use crate::cloud::{Cloud, NearestNeighbors, Time};
-use crate::schema::{settings, BLOCK};
+use crate::schema::{real, settings, BLOCK};
 
 settings! {
     /// How a synthetic sweep is assembled.
     #[derive(Copy)]
     pub struct AssemblyConfig {
+        /// A sweep whose rings lie at least this far apart in elevation (the median step between a firing
+        /// column's points) is sparse: its ground points keep their own ranges, and where its rings also lie
+        /// within twice `render.max_angle_deg` every ray is rendered onto the interval's two sweeps at t
+        /// (docs/design.md, "Assembly"). 180: never.
+        pub sparse_ring_gap: f32 = 0.7 => real(0.0, 180.0).unit("deg"),
         pub render: RenderConfig => BLOCK,
         pub blend: BlendConfig => BLOCK,
         pub ground_rays: GroundRaysConfig => BLOCK,
@@ -56,6 +62,16 @@ pub struct OtherSweep<'a> {
     pub to_sensor: Isometry3<f64>,
     /// Its share of the time between the two sweeps (0 ≤ weight ≤ ½).
     pub weight: f32,
+}
+
+/// How a sweep's rings lie, as its drawing sees them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rings {
+    /// Closer than `sparse_ring_gap`: the far field rendered, the ground re-cast onto the ground at t.
+    Dense,
+    /// At least `sparse_ring_gap` apart: the ground keeps its own ranges; `every_ray` where a ray between two
+    /// rings of the scene reaches both (the rings within twice `render.max_angle_deg`).
+    Sparse { every_ray: bool },
 }
 
 /// Points of the nearer sweep that a later stage placed, by index, in the sensor frame at t.
@@ -87,11 +103,16 @@ impl Assembler {
         self.blends(weight) || self.config.ground_rays.enabled || self.config.render.enabled
     }
 
-    /// Do `nearer`'s rings lie far enough apart ([`RenderConfig::every_ray_ring_gap`]; docs/design.md,
-    /// "Assembly") that every one of its rays is drawn, not only the far field?
-    fn rings_are_sparse(&self, nearer: &Cloud) -> bool {
-        let render = &self.config.render;
-        render.enabled && ring_gap::ring_gap_deg(&nearer.xyz).is_some_and(|gap| gap >= render.every_ray_ring_gap)
+    /// How far apart `nearer`'s rings lie, and so how it is drawn (docs/design.md, "Assembly").
+    fn rings_of(&self, nearer: &Cloud) -> Rings {
+        let AssemblyConfig { sparse_ring_gap, render, ground_rays, .. } = &self.config;
+        if !(render.enabled || ground_rays.enabled) {
+            return Rings::Dense;
+        }
+        match ring_gap::ring_gap_deg(&nearer.xyz) {
+            Some(gap) if gap >= *sparse_ring_gap => Rings::Sparse { every_ray: gap < 2.0 * render.max_angle_deg },
+            _ => Rings::Dense,
+        }
     }
 
     /// What the interval shows at t, for rendering every ray: the moved sweep and the other one, whose samples
@@ -117,13 +138,14 @@ impl Assembler {
         placed: impl FnOnce() -> Placed + Send,
         stamp: Time,
     ) -> Cloud {
-        let AssemblyConfig { render, blend, ground_rays, outliers } = &self.config;
+        let AssemblyConfig { render, blend, ground_rays, outliers, .. } = &self.config;
         assert_eq!(moved.len(), nearer.len(), "one moved point per point of the nearer sweep");
+        let rings = self.rings_of(nearer);
         // The rays are the nearer sweep's points, in its own frame: their directions are the sensor's rays at t.
         let (kept, xyz) = Stage::Render.time(|| {
             if !render.enabled {
                 (None, moved)
-            } else if self.rings_are_sparse(nearer) {
+            } else if rings == (Rings::Sparse { every_ray: true }) {
                 let sparse = RenderConfig {
                     min_range: 0.0,
                     edge_min: render.sparse_edge_min,
@@ -145,15 +167,21 @@ impl Assembler {
         // the sequential parts of each overlap the other's parallel ones.
         let (mut xyz, placed) = rayon::join(
             || {
-                let Some(other) = &other else { return xyz };
-                let (points, to_sensor, weight) = (other.points, &other.to_sensor, other.weight);
-                let mut xyz = match other.tree.filter(|_| self.blends(weight)) {
-                    Some(tree) => Stage::Blend
-                        .time(|| blend::blend_towards_registered(&xyz, tree, points, to_sensor, weight, *blend)),
-                    None => xyz,
+                let mut xyz = match &other {
+                    Some(OtherSweep { points, tree: Some(tree), to_sensor, weight }) if self.blends(*weight) => {
+                        Stage::Blend
+                            .time(|| blend::blend_towards_registered(&xyz, tree, points, to_sensor, *weight, *blend))
+                    }
+                    _ => xyz,
                 };
                 if ground_rays.enabled {
-                    Stage::Ground.time(|| ground_rays::recast_ground(&mut xyz, rays, points, to_sensor, ground_rays));
+                    Stage::Ground.time(|| match (rings, &other) {
+                        (Rings::Sparse { .. }, _) => ground_rays::keep_own_ground(&mut xyz, rays, ground_rays),
+                        (Rings::Dense, Some(o)) => {
+                            ground_rays::recast_ground(&mut xyz, rays, o.points, &o.to_sensor, ground_rays)
+                        }
+                        (Rings::Dense, None) => 0,
+                    });
                 }
                 xyz
             },
@@ -208,11 +236,16 @@ mod tests {
     /// A 16-beam sensor 1.8 m over flat ground with a wall 15 m ahead, seen from `x` along the x axis: rings 2°
     /// apart from −15°, 0.5° azimuth steps over ±40°.
     fn sparse_sweep(x: f32) -> Vec<[f32; 3]> {
+        rings_sweep(x, 16, 2.0)
+    }
+
+    /// `beams` rings `step`° apart from −15° up, over the ground and the wall of [`sparse_sweep`].
+    fn rings_sweep(x: f32, beams: usize, step: f32) -> Vec<[f32; 3]> {
         let mut out = Vec::new();
         for k in 0..=160 {
             let az = (-40.0 + 0.5 * k as f32).to_radians();
-            for b in 0..16 {
-                let el = (-15.0 + 2.0 * b as f32).to_radians();
+            for b in 0..beams {
+                let el = (-15.0 + step * b as f32).to_radians();
                 let d = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()];
                 let to_ground = if d[2] < 0.0 { 1.8 / -d[2] } else { f32::INFINITY };
                 let to_wall = (15.0 - x) / d[0];
@@ -228,12 +261,17 @@ mod tests {
         // The nearer sweep from x = 0, the other from x = 1, the synthetic one at x = 0.5. Moved by ego-motion,
         // its rings lie where the sensor at t draws none (the wall's 0.5 m nearer: each ring 2 % lower or higher
         // on it); drawn along its rays they lie where the sensor at t sees the wall and the ground.
-        let sparse =
-            AssemblyConfig { blend: BlendConfig { enabled: false, ..Default::default() }, ..Default::default() };
+        // The ground step off: this is the render's part (the ground's is the next test's).
+        let sparse = AssemblyConfig {
+            blend: BlendConfig { enabled: false, ..Default::default() },
+            ground_rays: GroundRaysConfig { enabled: false, ..Default::default() },
+            ..Default::default()
+        };
         let mut dense = sparse;
-        dense.render.every_ray_ring_gap = 180.0;
+        dense.sparse_ring_gap = 180.0;
         let nearer = Cloud::from_xyz("lidar", Time::from_nanos(0), sparse_sweep(0.0));
-        assert!(ring_gap::ring_gap_deg(&nearer.xyz).unwrap() >= sparse.render.every_ray_ring_gap);
+        assert_eq!(Assembler::new(sparse).rings_of(&nearer), Rings::Sparse { every_ray: true });
+        assert_eq!(Assembler::new(dense).rings_of(&nearer), Rings::Dense);
         let moved: Vec<[f32; 3]> = nearer.xyz.iter().map(|p| [p[0] - 0.5, p[1], p[2]]).collect();
         let (other_points, truth) = (sparse_sweep(1.0), sparse_sweep(0.5));
         let other = || OtherSweep {
@@ -271,12 +309,50 @@ mod tests {
     }
 
     #[test]
+    fn a_sparse_sweeps_ground_keeps_its_own_ranges_and_rings_far_apart_are_not_rendered() {
+        // Four beams 11° apart (−15°: the ground; −4°, 7°, 18°: the wall), the sensor 1 m further on at t, and its
+        // pose 5 cm and 0.3° off: the ground points keep the ranges of their own rays, the wall points stay
+        // where the pose puts them (no ray between two rings 11° apart reaches either).
+        let config =
+            AssemblyConfig { blend: BlendConfig { enabled: false, ..Default::default() }, ..Default::default() };
+        let nearer = Cloud::from_xyz("lidar", Time::from_nanos(0), rings_sweep(0.0, 4, 11.0));
+        let assembler = Assembler::new(config);
+        assert_eq!(assembler.rings_of(&nearer), Rings::Sparse { every_ray: false });
+        let off_pose = Isometry3::new(nalgebra::Vector3::new(-1.05, 0.0, 0.0), nalgebra::Vector3::new(0.005, 0.0, 0.0));
+        let moved: Vec<[f32; 3]> = nearer.xyz.iter().map(|p| transform_point(&off_pose, p)).collect();
+        let other_points = rings_sweep(2.0, 4, 11.0);
+        let other = OtherSweep {
+            points: &other_points,
+            tree: None,
+            to_sensor: Isometry3::translation(1.0, 0.0, 0.0),
+            weight: 0.5,
+        };
+        let out = assembler.assemble(&nearer, moved.clone(), Some(other), nothing, Time::from_nanos(50_000_000));
+        assert_eq!(out.len(), nearer.len());
+        let on_ground = |p: &[f32; 3]| (p[2] + 1.8).abs() < 1e-3;
+        let ground = nearer.xyz.iter().filter(|p| on_ground(p)).count();
+        assert!(ground > nearer.len() / 5, "{ground} of {} on the ground", nearer.len());
+        // The −4° ring is the wall's lowest: alone at its height in its cells, it cannot be told from a ground
+        // ring there, and keeps its own range too (ground_rays::keep_own_ground). The rings above it are moved.
+        let mut on_wall = 0;
+        for ((ray, moved), drawn) in nearer.xyz.iter().zip(&moved).zip(&out.xyz) {
+            if on_ground(ray) {
+                assert_eq!(drawn, ray, "a ground ray keeps its own range");
+            } else if ray[2] > 0.0 {
+                assert_eq!(drawn, moved, "a wall ray above the lowest ring keeps its moved point: {ray:?}");
+                on_wall += 1;
+            }
+        }
+        assert!(on_wall > nearer.len() / 3, "{on_wall} on the upper wall rings");
+    }
+
+    #[test]
     fn with_every_step_off_the_sweep_is_the_moved_points_restamped() {
         let off = AssemblyConfig {
             render: RenderConfig { enabled: false, ..Default::default() },
             blend: BlendConfig { enabled: false, ..Default::default() },
             ground_rays: GroundRaysConfig { enabled: false, ..Default::default() },
-            outliers: OutlierConfig::default(),
+            ..Default::default()
         };
         let nearer = sweep(0);
         let moved: Vec<[f32; 3]> = nearer.xyz.iter().map(|p| [p[0] - 0.5, p[1], p[2]]).collect();

@@ -44,12 +44,8 @@ settings! {
         /// Render only the far field: the rays whose moved point lies at least this far from the sensor
         /// (horizontally); every other ray, and every ray that meets nothing, keeps its moved point, so the sweep
         /// keeps its points, order and count. 0: render every ray and drop those that meet nothing (a sweep whose
-        /// rings are sparse is drawn as `every_ray_ring_gap` says, whatever this is).
+        /// rings are sparse is drawn as `assembly.sparse_ring_gap` says, whatever this is).
         pub min_range: f32 = 40.0 => real(0.0, 1000.0).unit("m"),
-        /// Render every ray, onto the interval's two sweeps at t, when the nearer sweep's rings lie at least this
-        /// far apart in elevation (the median step between a firing column's points): sparse sensors, whose
-        /// moved rings land between the rings the sensor draws at t. 180: never (only `min_range` decides).
-        pub every_ray_ring_gap: f32 = 0.7 => real(0.0, 180.0).unit("deg"),
         /// In the far field, a rendered point farther than this from the moved point is another surface (an
         /// occlusion edge, a gap in the scene): the ray keeps its moved point.
         pub max_shift: f32 = 0.3 => above(0.0, 100.0).unit("m").advanced(),
@@ -61,10 +57,10 @@ settings! {
         pub edge_ratio: f32 = 0.01 => above(0.0, 10.0).advanced(),
         /// ... or by more than this, whichever is larger.
         pub edge_min: f32 = 0.3 => above(0.0, 100.0).unit("m").advanced(),
-        /// The same, where every ray is rendered because the rings lie far apart: adjacent sparse rings on the
+        /// The same, where every ray of a sparse sweep is rendered: adjacent sparse rings on the
         /// ground lie metres apart in range, and a smaller step takes the nearer ring's range for the ray's.
         pub sparse_edge_min: f32 = 3.0 => above(0.0, 100.0).unit("m").advanced(),
-        /// Where every ray is rendered, a rendered point farther than this from the ray's moved point is another
+        /// Where every ray of a sparse sweep is rendered, a rendered point farther than this from the ray's moved point is another
         /// surface, or none: the ray keeps its moved point.
         pub sparse_max_shift: f32 = 4.0 => above(0.0, 100.0).unit("m").advanced(),
         /// Interpolate between the scene points above and below a ray (off: the nearest one in angle, along the

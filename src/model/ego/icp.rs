@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use super::se3::se3_exp;
 use crate::cloud::sampling::voxel_indices;
 use crate::cloud::NearestNeighbors;
-use crate::schema::{above, count, settings};
+use crate::schema::{above, count, real, settings};
 
 settings! {
     /// Point-to-plane ICP between consecutive sweeps; the defaults suit 32–128 beam automotive LiDAR sweeps
@@ -31,6 +31,10 @@ settings! {
         pub max_iterations: usize = 12 => count(1, 10_000).advanced(),
         /// Stop when the update's rotation (rad) and translation (m) are both below this.
         pub tolerance: f64 = 1e-4 => above(0.0, 1.0).advanced(),
+        /// A point-to-plane problem is blind along a direction when the smallest eigenvalue of its translation
+        /// block is below this share of the largest (few beams: every normal is a ring's or the ground's);
+        /// such a pair is registered point to point instead ([`super::point_icp`]). 0: never.
+        pub degenerate_below: f64 = 0.14 => real(0.0, 1.0).advanced(),
     }
 }
 
@@ -44,6 +48,16 @@ pub struct Registration {
     /// Root-mean-square point-to-plane residual of the inliers (m).
     pub rmse: f64,
     pub iterations: usize,
+    /// Smallest over largest eigenvalue of the last iteration's translation block (Σ w n nᵀ over the inliers):
+    /// 1 when the normals pin every direction alike, near 0 when the problem cannot see one (0 without inliers).
+    pub conditioning: f64,
+}
+
+impl Registration {
+    /// Whether the point-to-plane problem was too blind along some direction to trust (`degenerate_below`).
+    pub fn is_degenerate(&self, config: &IcpConfig) -> bool {
+        self.conditioning < config.degenerate_below
+    }
 }
 
 /// A target sweep prepared for registration: downsampled points, their normals and a k-d tree.
@@ -54,7 +68,7 @@ pub struct PointToPlaneIcp {
     tree: NearestNeighbors,
 }
 
-fn downsample(xyz: &[[f32; 3]], voxel: f32) -> Vec<[f32; 3]> {
+pub(super) fn downsample(xyz: &[[f32; 3]], voxel: f32) -> Vec<[f32; 3]> {
     voxel_indices(xyz, voxel).into_iter().map(|i| xyz[i]).collect()
 }
 
@@ -144,8 +158,9 @@ impl PointToPlaneIcp {
         let mut pose = initial;
         let mut last = (0.0, 0.0);
         let mut iterations = 0;
+        let mut conditioning = 0.0;
         if self.points.len() < 6 || source.len() < 6 {
-            return Registration { pose, inlier_fraction: 0.0, rmse: f64::INFINITY, iterations };
+            return Registration { pose, inlier_fraction: 0.0, rmse: f64::INFINITY, iterations, conditioning };
         }
         let mut coarse_left = self.config.coarse_iterations;
         for iteration in 0..self.config.max_iterations {
@@ -188,6 +203,7 @@ impl PointToPlaneIcp {
             if count < 6 {
                 break;
             }
+            conditioning = translation_conditioning(&h);
             let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else { break };
             pose = se3_exp(&step) * pose;
             let small = step.fixed_rows::<3>(0).norm() < self.config.tolerance
@@ -199,7 +215,23 @@ impl PointToPlaneIcp {
                 break;
             }
         }
-        Registration { pose, inlier_fraction: last.0, rmse: last.1, iterations }
+        Registration { pose, inlier_fraction: last.0, rmse: last.1, iterations, conditioning }
+    }
+}
+
+/// Smallest over largest eigenvalue of the translation block of a point-to-plane normal matrix (0 when it is
+/// zero or not finite).
+fn translation_conditioning(h: &Matrix6<f64>) -> f64 {
+    let block: Matrix3<f64> = h.fixed_view::<3, 3>(3, 3).into_owned();
+    if !block.iter().all(|v| v.is_finite()) {
+        return 0.0;
+    }
+    let eigenvalues = block.symmetric_eigenvalues();
+    let largest = eigenvalues.max();
+    if largest > 0.0 {
+        (eigenvalues.min() / largest).max(0.0)
+    } else {
+        0.0
     }
 }
 
@@ -271,5 +303,36 @@ mod tests {
         assert!(error.translation.vector.norm() < 0.02, "translation error {}", error.translation.vector.norm());
         assert!(error.rotation.angle() < 0.002, "rotation error {}", error.rotation.angle());
         assert!(found.inlier_fraction > 0.8);
+    }
+
+    #[test]
+    fn the_conditioning_is_the_translation_blocks_eigenvalue_ratio() {
+        let mut h = Matrix6::<f64>::identity() * 7.0;
+        let rotation = UnitQuaternion::from_euler_angles(0.3, -0.7, 1.1).to_rotation_matrix().into_inner();
+        let block = rotation * Matrix3::from_diagonal(&Vector3::new(4.0, 2.0, 1.0)) * rotation.transpose();
+        h.fixed_view_mut::<3, 3>(3, 3).copy_from(&block);
+        assert!((translation_conditioning(&h) - 0.25).abs() < 1e-12);
+        assert_eq!(translation_conditioning(&Matrix6::zeros()), 0.0);
+        assert_eq!(translation_conditioning(&Matrix6::repeat(f64::NAN)), 0.0);
+    }
+
+    #[test]
+    fn a_floor_and_one_wall_cannot_see_along_the_wall() {
+        // Normals up and across the wall only: a shift along it changes no residual.
+        let mut corridor = Vec::new();
+        for i in 0..60 {
+            for j in 0..60 {
+                let (a, b) = (i as f32 * 0.2, j as f32 * 0.2);
+                corridor.push([a, b, 0.0]);
+                corridor.push([a, 12.0, b * 0.3]);
+            }
+        }
+        let config = IcpConfig { voxel: 0.1, ..Default::default() };
+        let blind = PointToPlaneIcp::new(&corridor, config).register(&corridor, Isometry3::identity());
+        assert!(blind.conditioning < 1e-3 && blind.is_degenerate(&config), "{}", blind.conditioning);
+        // The room's three walls and floor pin every direction.
+        let room = room();
+        let seeing = PointToPlaneIcp::new(&room, config).register(&room, Isometry3::identity());
+        assert!(seeing.conditioning > 0.3 && !seeing.is_degenerate(&config), "{}", seeing.conditioning);
     }
 }

@@ -1,5 +1,6 @@
 //! The window's poses: the pose of every sweep's sensor frame in the first sweep's frame, from pairwise
-//! point-to-plane ICP between consecutive sweeps — each pair registered once.
+//! point-to-plane ICP between consecutive sweeps — each pair registered once; a pair whose point-to-plane problem
+//! is degenerate is registered point to point instead.
 //!
 //! A window slides by one sweep, so three of its four consecutive pairs were registered for the previous window:
 //! their steps are kept (keyed by the two stamps) and only the newest pair is registered, from a constant-velocity
@@ -12,6 +13,7 @@ use std::sync::Arc;
 use nalgebra::Isometry3;
 
 use super::icp::PointToPlaneIcp;
+use super::point_icp::register_point_to_point;
 use super::EgoMotionConfig;
 use crate::cloud::{Cloud, Time};
 use crate::model::stages::Stage;
@@ -37,16 +39,23 @@ pub struct EgoMotion {
     target: Option<(Time, PointToPlaneIcp)>,
     /// Pairs registered since construction (a measure of the cache's work).
     registrations: u64,
+    /// Of those, the pairs whose point-to-plane problem was degenerate (registered point to point).
+    degenerate: u64,
 }
 
 impl EgoMotion {
     pub fn new(config: EgoMotionConfig) -> Self {
-        Self { config, given: None, steps: VecDeque::new(), target: None, registrations: 0 }
+        Self { config, given: None, steps: VecDeque::new(), target: None, registrations: 0, degenerate: 0 }
     }
 
     /// Pairs registered so far (the others came from the cache).
     pub fn registrations(&self) -> u64 {
         self.registrations
+    }
+
+    /// Pairs registered point to point because point-to-plane was blind along a direction.
+    pub fn degenerate_registrations(&self) -> u64 {
+        self.degenerate
     }
 
     /// Forgets every kept step and target (the stream broke).
@@ -113,7 +122,13 @@ impl EgoMotion {
         // The newest sweep is prepared once: its downsampled points are this pair's source, and it is the
         // next pair's target.
         let newest = PointToPlaneIcp::new(&to.xyz, self.config.icp);
-        let pose = target.register_downsampled(newest.points(), guess).pose;
+        let registration = target.register_downsampled(newest.points(), guess);
+        let pose = if registration.is_degenerate(&self.config.icp) {
+            self.degenerate += 1;
+            register_point_to_point(&from.xyz, newest.points(), guess, &self.config.icp)
+        } else {
+            registration.pose
+        };
         self.target = Some((to.stamp, newest));
         pose
     }

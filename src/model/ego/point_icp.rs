@@ -1,0 +1,143 @@
+//! Point-to-point ICP with a wide gate: the registration for the pairs where point-to-plane is blind.
+//!
+//! With few beams a sweep's normals are its rings' and the ground's: they agree, the point-to-plane problem cannot
+//! see the direction of travel, and it settles at almost no motion (the ground rings, which travel with the
+//! sensor, match best there). Point-to-point residuals need no normals; with a gate of several metres and a
+//! robust kernel the walls and poles that a sparse sensor does see pull the sweep to where they overlap — the
+//! approach of KISS-ICP (its point-to-point residual, wide adaptive gate and robust kernel), scan to scan here.
+//! The target is kept at half the registration voxel so that a source point finds a sample of the surface near
+//! it rather than one a voxel away.
+
+use nalgebra::{Isometry3, Matrix6, Point3, Vector3, Vector6};
+use rayon::prelude::*;
+
+use super::icp::{downsample, IcpConfig};
+use super::se3::se3_exp;
+use crate::cloud::NearestNeighbors;
+
+/// Gate of the wide stage, in units of the configured correspondence distance: a sparse sensor's pair 0.2 s
+/// apart is 1–2 m off at the constant-velocity guess, and its nearest walls several metres apart.
+const WIDE_GATE: f64 = 6.0;
+/// Gate of the final stage, in the same units.
+const FINAL_GATE: f64 = 2.0;
+/// Iterations at the wide gate (fewer when a step is below the tolerance) and in all.
+const WIDE_ITERATIONS: usize = 40;
+const ITERATIONS: usize = 60;
+
+/// Registers `source` (downsampled at the configured voxel) onto the sweep `target` from `initial`, point to
+/// point: the pose maps source coordinates into target coordinates.
+pub fn register_point_to_point(
+    target: &[[f32; 3]],
+    source: &[[f32; 3]],
+    initial: Isometry3<f64>,
+    config: &IcpConfig,
+) -> Isometry3<f64> {
+    let target = downsample(target, config.voxel * 0.5);
+    if target.len() < 6 || source.len() < 6 {
+        return initial;
+    }
+    let tree = NearestNeighbors::new(&target);
+    let source: Vec<Point3<f64>> = source.iter().map(|p| Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
+    let mut pose = initial;
+    let mut wide_left = WIDE_ITERATIONS;
+    for _ in 0..ITERATIONS {
+        let wide = wide_left > 0;
+        wide_left = wide_left.saturating_sub(1);
+        let gate = config.max_correspondence as f64 * if wide { WIDE_GATE } else { FINAL_GATE };
+        let moved: Vec<[f32; 3]> = source
+            .iter()
+            .map(|p| {
+                let q = pose * p;
+                [q.x as f32, q.y as f32, q.z as f32]
+            })
+            .collect();
+        let nearest = tree.nearest(&moved);
+        let kernel = gate / 3.0;
+        let (h, g, count) = (0..moved.len())
+            .into_par_iter()
+            .filter(|&i| (nearest.sq_dist[i] as f64) < gate * gate)
+            .fold(
+                || (Matrix6::<f64>::zeros(), Vector6::<f64>::zeros(), 0usize),
+                |(mut h, mut g, count), i| {
+                    let p = Vector3::new(moved[i][0] as f64, moved[i][1] as f64, moved[i][2] as f64);
+                    let q = target[nearest.index[i] as usize];
+                    let r = p - Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64);
+                    let w = 1.0 / (1.0 + r.norm_squared() / (kernel * kernel));
+                    // Residual component a against a left twist (ω, v): ∂r_a = (p × e_a)·ω + v_a.
+                    for a in 0..3 {
+                        let e = Vector3::ith(a, 1.0);
+                        let c = p.cross(&e);
+                        let jac = Vector6::new(c.x, c.y, c.z, e.x, e.y, e.z);
+                        h += jac * jac.transpose() * w;
+                        g += jac * (w * r[a]);
+                    }
+                    (h, g, count + 1)
+                },
+            )
+            .reduce(|| (Matrix6::zeros(), Vector6::zeros(), 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        if count < 6 {
+            break;
+        }
+        let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else { break };
+        pose = se3_exp(&step) * pose;
+        let small =
+            step.fixed_rows::<3>(0).norm() < config.tolerance && step.fixed_rows::<3>(3).norm() < config.tolerance;
+        if small && wide {
+            wide_left = 0;
+        } else if small {
+            break;
+        }
+    }
+    pose
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::ego::{transform_point, PointToPlaneIcp};
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    /// A floor and one wall sampled at random spots (`seed`), and pillars at irregular spacing beside them, their
+    /// faces every 0.1 m: a street, as two sweeps from different spots sample it.
+    fn street(seed: u64) -> Vec<[f32; 3]> {
+        let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let mut uniform = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut points = Vec::new();
+        for _ in 0..400 {
+            points.push([12.0 * uniform(), 6.0 * uniform(), 0.0]);
+            points.push([12.0 * uniform(), 6.0, 3.0 * uniform()]);
+        }
+        for x in [1.0, 2.7, 5.1, 6.4, 9.5] {
+            for k in 0..20 {
+                let z = 0.1 * k as f32;
+                for m in 0..6 {
+                    let u = 0.1 * m as f32;
+                    points.extend([[x + u, 3.0, z], [x + u, 3.6, z], [x, 3.0 + u, z], [x + 0.6, 3.0 + u, z]]);
+                }
+            }
+        }
+        points
+    }
+
+    #[test]
+    fn recovers_a_metre_of_travel_from_the_identity() {
+        let config = IcpConfig { voxel: 0.2, ..Default::default() };
+        let target = street(1);
+        let truth =
+            Isometry3::from_parts(Translation3::new(1.2, 0.05, 0.0), UnitQuaternion::from_euler_angles(0.0, 0.0, 0.02));
+        let inverse = truth.inverse();
+        // The source samples the street at other spots, as a sensor that moved does.
+        let source: Vec<[f32; 3]> = street(2).iter().map(|p| transform_point(&inverse, p)).collect();
+        let prepared = PointToPlaneIcp::new(&source, config);
+        let found = register_point_to_point(&target, prepared.points(), Isometry3::identity(), &config);
+        let error = found.inverse() * truth;
+        assert!(error.translation.vector.norm() < 0.05, "translation error {}", error.translation.vector.norm());
+        assert!(error.rotation.angle() < 0.01, "rotation error {}", error.rotation.angle());
+        // Too few points to register: the initial pose back.
+        let initial = Isometry3::translation(0.3, 0.0, 0.0);
+        assert_eq!(register_point_to_point(&target[..4], prepared.points(), initial, &config), initial);
+    }
+}

@@ -1,0 +1,84 @@
+//! Ego-motion by registration on the shared bags (`src/model/ego`), against KISS-ICP's odometry on the same sweeps.
+//!
+//! KISS-ICP 1.3.0 from PyPI, measured on this project's machine: `KissICP` with its default configuration but
+//! `data.deskew = false` (the bags carry no usable per-point times for it) and `mapping.voxel_size = 1.0` (its
+//! default for a 100 m range), fed the sweeps in order; the figures are the norms of the translations between
+//! consecutive poses it returns. It registers each sweep onto a local map of the sweeps before it, point to point.
+
+mod common;
+
+use std::sync::Arc;
+
+use lidar_upsampler::cloud::Cloud;
+use lidar_upsampler::model::ego::{EgoMotion, EgoMotionConfig};
+
+/// KISS-ICP's motion (m) between consecutive scans of `ouster-os0-8`.
+const KISS_ICP_OS0_8_PER_SCAN: [f64; 9] = [0.578, 0.564, 0.647, 0.658, 0.653, 0.853, 0.846, 0.824, 0.627];
+/// KISS-ICP's mean motion (m) between consecutive scans of `kitti360-3000` and `kitti360-3000-16` (49 pairs each;
+/// 0.962–1.073 and 0.959–1.064 m).
+const KISS_ICP_KITTI_MEAN: f64 = 1.0206;
+const KISS_ICP_KITTI_16_MEAN: f64 = 1.0197;
+/// The same, fed every second scan (what the replay protocol's factor 2 registers): motion per pair of scans.
+const KISS_ICP_OS0_8_EVERY_SECOND: [f64; 4] = [1.409, 1.525, 1.508, 1.584];
+
+/// The engine's registered motion (m) between consecutive sweeps of `clouds`, as the window slides over them, and
+/// how many of those pairs were registered point to point (point-to-plane blind).
+fn registered_motion(clouds: &[Cloud]) -> (Vec<f64>, u64) {
+    let clouds: Vec<Arc<Cloud>> = clouds.iter().cloned().map(Arc::new).collect();
+    let mut ego = EgoMotion::new(EgoMotionConfig::default());
+    let mut steps = Vec::new();
+    for (w, window) in clouds.windows(4).enumerate() {
+        let poses = ego.window_poses(window);
+        let first = if w == 0 { 1 } else { 3 };
+        steps.extend((first..4).map(|k| (poses[k - 1].inverse() * poses[k]).translation.vector.norm()));
+    }
+    assert_eq!(steps.len(), clouds.len() - 1);
+    (steps, ego.degenerate_registrations())
+}
+
+fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
+/// On the 8-beam OS0-8 point-to-plane is blind (every normal is a ring's or the ground's): every pair is
+/// registered point to point, and the motion per scan comes within 15 % of KISS-ICP's on average, and within a
+/// quarter on every pair — scan to scan, and every second scan as the replay protocol's factor 2 feeds it.
+#[test]
+fn an_8_beam_sensor_moves_as_far_as_kiss_icp_says() {
+    let clouds = common::clouds(common::data("ouster-os0-8"), "/os_cloud_node/points");
+    for (spacing, kiss) in [(1, &KISS_ICP_OS0_8_PER_SCAN[..]), (2, &KISS_ICP_OS0_8_EVERY_SECOND[..])] {
+        let every: Vec<Cloud> = clouds.iter().step_by(spacing).cloned().collect();
+        let (ours, degenerate) = registered_motion(&every);
+        eprintln!("every {spacing}: ours {ours:.3?}, KISS-ICP {kiss:?}");
+        assert_eq!(ours.len(), kiss.len());
+        assert_eq!(degenerate, ours.len() as u64, "every pair point to point");
+        let (a, b) = (mean(&ours), mean(kiss));
+        assert!((a / b - 1.0).abs() < 0.15, "every {spacing}: mean {a:.3} m against KISS-ICP's {b:.3} m");
+        for (x, y) in ours.iter().zip(kiss) {
+            assert!((x / y - 1.0).abs() < 0.25, "every {spacing}: {x:.3} m against KISS-ICP's {y:.3} m");
+        }
+    }
+}
+
+/// Where the point-to-plane problem sees every direction — the 64-beam sensors, and the 16 beams of KITTI-360
+/// (its rings' normals span enough) — no pair falls back to point to point, and on KITTI-360 the mean motion per
+/// scan is within 5 % of KISS-ICP's at 64 beams and at 16.
+#[test]
+fn dense_and_16_beam_sweeps_keep_point_to_plane() {
+    for (bag, topic, sweeps, kiss) in [
+        ("pandaset-002", "/pandar64/points", 12, None),
+        ("kitti360-3000", "/velodyne_points", 50, Some(KISS_ICP_KITTI_MEAN)),
+        ("kitti360-3000-16", "/velodyne_points", 50, Some(KISS_ICP_KITTI_16_MEAN)),
+    ] {
+        let clouds = common::clouds(common::data(bag), topic);
+        let (motion, degenerate) = registered_motion(&clouds[..sweeps.min(clouds.len())]);
+        assert_eq!(degenerate, 0, "{bag}: {degenerate} pairs point to point");
+        assert!(motion.iter().all(|m| m.is_finite()), "{bag}: {motion:?}");
+        if let Some(kiss) = kiss {
+            assert_eq!(motion.len(), 49);
+            let ours = mean(&motion);
+            eprintln!("{bag}: mean {ours:.4} m per scan, KISS-ICP {kiss} m");
+            assert!((ours / kiss - 1.0).abs() < 0.05, "{bag}: mean {ours:.4} m against KISS-ICP's {kiss} m");
+        }
+    }
+}
