@@ -82,3 +82,44 @@ fn dense_and_16_beam_sweeps_keep_point_to_plane() {
         }
     }
 }
+
+/// `eval --protocol odometry` on PandaSet, whose `/tf` holds the dataset's poses: every pair point to plane, and
+/// the registered motion per scan within 2 cm of `/tf`'s on average (the sensor stands, then drives up to 0.3 m
+/// per scan), its mean within 10 % of `/tf`'s; at factor 2 each step covers two scans.
+#[test]
+fn the_odometry_protocol_reports_motion_against_the_bags_poses() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::data("pandaset-002");
+    for factor in [1usize, 2] {
+        let json = dir.path().join(format!("odometry{factor}.json"));
+        let output = common::lidar_upsampler(&[
+            "eval",
+            "--protocol",
+            "odometry",
+            "--bag",
+            bag.to_str().unwrap(),
+            "--topic",
+            "/pandar64/points",
+            "--factor",
+            &factor.to_string(),
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        let steps = report["steps"].as_array().unwrap();
+        assert_eq!(steps.len(), (40 - 1) / factor, "pairs of every {factor}th sweep of 40");
+        assert_eq!(report["pairs"].as_u64(), Some(steps.len() as u64));
+        assert_eq!(report["point_to_point_pairs"].as_u64(), Some(0));
+        for (k, step) in steps.iter().enumerate() {
+            assert_eq!(step["from_index"].as_u64(), Some((k * factor) as u64));
+            assert_eq!(step["to_index"].as_u64(), Some(((k + 1) * factor) as u64));
+        }
+        let value = |key: &str| report[key].as_f64().unwrap();
+        let ours: Vec<f64> = steps.iter().map(|s| s["motion_per_scan_m"].as_f64().unwrap()).collect();
+        assert!((value("motion_per_scan_mean") - mean(&ours)).abs() < 1e-9);
+        assert!(value("error_per_scan_mean") < 0.02, "error {} m per scan", value("error_per_scan_mean"));
+        let (a, b) = (value("motion_per_scan_mean"), value("tf_motion_per_scan_mean"));
+        assert!((a / b - 1.0).abs() < 0.1, "mean {a} m per scan against /tf's {b} m");
+    }
+}

@@ -1,13 +1,14 @@
 //! The `eval` subcommand's command line. The replay protocol is the default (is it good on my recording?); the
 //! forecast protocol scores sweeps predicted ahead of the newest input; the papers' protocol scores subsampled
-//! windows as the papers do. `--config` is the node's params file in both: its
+//! windows as the papers do; the odometry protocol reports the registered motion between the sweeps fed. `--config`
+//! is the node's params file in all: its
 //! `model` is the model unless `--model` says otherwise. A flag the chosen protocol does not use is refused.
 
 use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::{evaluate, forecast, load_bag, load_dhb, replay, EvalOptions, ForecastOptions, ReplayOptions};
+use super::{evaluate, forecast, load_bag, load_dhb, odometry, replay, EvalOptions, ForecastOptions, ReplayOptions};
 use crate::model::ModelKind;
 use crate::params_file::read_engine_config;
 use crate::pipeline::UpsamplerConfig;
@@ -25,9 +26,10 @@ pub struct EvalArgs {
     #[arg(long, conflicts_with = "bag")]
     pub dhb: Option<PathBuf>,
     /// `replay` (every K-th sweep in, through the engine as `bag` runs it; the rest scored at full resolution),
-    /// `forecast` (every K-th sweep in; each withheld one predicted from the inputs before it only) or `paper`
-    /// (the papers' windows: inputs i, i+4, i+8, i+12, truth i+5..i+7, subsampled).
-    #[arg(long, default_value = "replay", value_parser = ["replay", "forecast", "paper"])]
+    /// `forecast` (every K-th sweep in; each withheld one predicted from the inputs before it only), `paper`
+    /// (the papers' windows: inputs i, i+4, i+8, i+12, truth i+5..i+7, subsampled) or `odometry` (every K-th
+    /// sweep registered in order; the motion per scan, against `/tf` where the bag has it).
+    #[arg(long, default_value = "replay", value_parser = ["replay", "forecast", "paper", "odometry"])]
     pub protocol: String,
     /// The node's params file (config/*.yaml): the engine and model settings, and the model.
     #[arg(long)]
@@ -35,8 +37,8 @@ pub struct EvalArgs {
     /// The model (default: the params file's `model`, else rigid).
     #[arg(long, value_parser = crate::cli_args::model_kind())]
     pub model: Option<ModelKind>,
-    /// Replay, forecast: keep every K-th sweep as input (2: a 10 Hz recording at 5 Hz; forecast 1: each sweep
-    /// forecast from the four before it) [default: 2].
+    /// Replay, forecast, odometry: keep every K-th sweep as input (2: a 10 Hz recording at 5 Hz; forecast 1: each
+    /// sweep forecast from the four before it) [default: 2; odometry: 1].
     #[arg(long)]
     pub factor: Option<usize>,
     /// Replay, forecast: score only the first N withheld sweeps.
@@ -88,6 +90,7 @@ impl EvalArgs {
         ];
         let foreign: Vec<(&'static str, bool)> = match self.protocol.as_str() {
             "replay" | "forecast" => paper_only.to_vec(),
+            "odometry" => paper_only.iter().chain(&replay_and_forecast[1..]).copied().collect(),
             _ => replay_and_forecast.to_vec(),
         };
         foreign.iter().filter(|(_, given)| *given).map(|(flag, _)| *flag).collect()
@@ -141,6 +144,17 @@ fn write_json(path: Option<&Path>, report: &impl serde::Serialize) -> anyhow::Re
 pub fn run_eval_command(args: &EvalArgs) -> anyhow::Result<()> {
     args.check()?;
     let engine = args.engine()?;
+    if args.protocol == "odometry" {
+        let bag = args.bag.as_deref().ok_or_else(|| UsageError("--dhb is for --protocol paper only".into()))?;
+        let sequence = load_bag(bag, args.topic.as_deref().expect("clap requires --topic"))?;
+        let poses = match sequence.frames.first() {
+            Some(first) => crate::bag::sensor_poses(&crate::bag::BagReader::open(bag)?, &first.frame_id)?,
+            None => Vec::new(),
+        };
+        let report = odometry(&sequence, &engine, args.factor.unwrap_or(1), &poses)?;
+        print!("{}", report.table());
+        return write_json(args.json.as_deref(), &report);
+    }
     if args.protocol == "replay" || args.protocol == "forecast" {
         let bag = args.bag.as_deref().ok_or_else(|| UsageError("--dhb is for --protocol paper only".into()))?;
         let sequence = load_bag(bag, args.topic.as_deref().expect("clap requires --topic"))?;
@@ -229,6 +243,10 @@ mod tests {
         let e = parse(&["--bag", "b", "--topic", "/t", "--protocol", "forecast", "--points", "9"]).check().unwrap_err();
         assert!(e.to_string().starts_with("--points not used by --protocol forecast"), "{e}");
         parse(&["--dhb", "x.npy", "--protocol", "paper", "--windows", "2"]).check().unwrap();
+        parse(&["--bag", "b", "--topic", "/t", "--protocol", "odometry", "--factor", "2"]).check().unwrap();
+        let e =
+            parse(&["--bag", "b", "--topic", "/t", "--protocol", "odometry", "--intervals", "3"]).check().unwrap_err();
+        assert!(e.to_string().starts_with("--intervals not used by --protocol odometry"), "{e}");
         assert!(parse(&["--protocol", "paper"]).check().is_err(), "no input");
     }
 }

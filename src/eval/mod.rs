@@ -1,10 +1,12 @@
 //! Scoring a model on real data. The papers' protocol: load a sequence (DHB `.npy` or a rosbag2 topic), walk its
 //! windows, fit, predict the held-out frames, and report CD and EMD per frame and on average. The replay
-//! protocol ([`replay`]): the engine itself over every K-th sweep, scored at full resolution on the rest.
+//! protocol ([`replay`]): the engine itself over every K-th sweep, scored at full resolution on the rest. The
+//! odometry protocol ([`odometry`]): the registered motion between the sweeps fed, against `/tf`.
 
 pub mod cli;
 pub mod forecast;
 pub mod npy;
+pub mod odometry;
 pub mod protocol;
 pub mod replay;
 
@@ -17,6 +19,7 @@ use crate::cloud::{decode, Cloud, Time};
 use crate::metrics::{score, FrameScore};
 use crate::model::SceneModel;
 pub use forecast::{forecast, ForecastOptions, ForecastReport, ForecastScore};
+pub use odometry::{odometry, OdometryReport, OdometryStep};
 pub use protocol::{paper_windows, PaperWindow, Preparation, SkippedWindow};
 pub use replay::{replay, IntervalScore, ReplayOptions, ReplayReport};
 
