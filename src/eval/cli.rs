@@ -90,7 +90,12 @@ impl EvalArgs {
         ];
         let foreign: Vec<(&'static str, bool)> = match self.protocol.as_str() {
             "replay" | "forecast" => paper_only.to_vec(),
-            "odometry" => paper_only.iter().chain(&replay_and_forecast[1..]).copied().collect(),
+            "odometry" => paper_only
+                .iter()
+                .chain(&replay_and_forecast[1..])
+                .chain(&[("--model", self.model.is_some())])
+                .copied()
+                .collect(),
             _ => replay_and_forecast.to_vec(),
         };
         foreign.iter().filter(|(_, given)| *given).map(|(flag, _)| *flag).collect()
@@ -247,6 +252,9 @@ mod tests {
         let e =
             parse(&["--bag", "b", "--topic", "/t", "--protocol", "odometry", "--intervals", "3"]).check().unwrap_err();
         assert!(e.to_string().starts_with("--intervals not used by --protocol odometry"), "{e}");
+        let e =
+            parse(&["--bag", "b", "--topic", "/t", "--protocol", "odometry", "--model", "rigid"]).check().unwrap_err();
+        assert!(e.to_string().starts_with("--model not used by --protocol odometry"), "{e}");
         assert!(parse(&["--protocol", "paper"]).check().is_err(), "no input");
     }
 }

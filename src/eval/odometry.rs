@@ -56,6 +56,10 @@ pub fn odometry(
     poses: &[(Time, nalgebra::Isometry3<f64>)],
 ) -> anyhow::Result<OdometryReport> {
     anyhow::ensure!(factor >= 1, "--factor must be at least 1");
+    anyhow::ensure!(
+        engine.model.settings.ego_motion.enabled,
+        "ego_motion.enabled is false in this config: nothing is registered"
+    );
     let window_len = crate::model::WINDOW_LEN;
     let inputs: Vec<usize> = (0..sequence.frames.len()).step_by(factor).collect();
     anyhow::ensure!(

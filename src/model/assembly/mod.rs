@@ -310,8 +310,8 @@ mod tests {
 
     #[test]
     fn a_sparse_sweeps_ground_keeps_its_own_ranges_and_rings_far_apart_are_not_rendered() {
-        // Four beams 11° apart (−15°: the ground; −4°, 7°, 18°: the wall), the sensor 1 m further on at t, and its
-        // pose 5 cm and 0.3° off: the ground points keep the ranges of their own rays, the wall points stay
+        // Four beams 11° apart (−15°: the ground; −4°, 7°, 18°: the wall), the sensor 1 m further on at t, and
+        // its pose 5 cm and 0.3° off: the ground points keep the ranges of their own rays, the wall points stay
         // where the pose puts them (no ray between two rings 11° apart reaches either).
         let config =
             AssemblyConfig { blend: BlendConfig { enabled: false, ..Default::default() }, ..Default::default() };

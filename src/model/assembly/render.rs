@@ -24,8 +24,8 @@
 //! at the origin, and near surfaces, the ground above all, are where occlusion steps and grazing incidence are),
 //! and only the far field is drawn ([`render_far`]): where a moved sweep's sparse samples sit between the rays
 //! the sensor fires at t, and only where the rendered point stays near the moved one. Where the rings lie far
-//! apart every ray is drawn ([`render_onto`]), onto the interval's two sweeps at t, and a ray whose rendered point
-//! lies far from its moved one keeps the moved point.
+//! apart but within reach of a ray between two of them, every ray is drawn ([`render_onto`]), onto the interval's
+//! two sweeps at t, and a ray whose rendered point lies far from its moved one keeps the moved point.
 
 use rayon::prelude::*;
 
@@ -43,8 +43,8 @@ settings! {
         pub enabled: bool = true => switch(),
         /// Render only the far field: the rays whose moved point lies at least this far from the sensor
         /// (horizontally); every other ray, and every ray that meets nothing, keeps its moved point, so the sweep
-        /// keeps its points, order and count. 0: render every ray and drop those that meet nothing (a sweep whose
-        /// rings are sparse is drawn as `assembly.sparse_ring_gap` says, whatever this is).
+        /// keeps its points, order and count. 0: render every ray and drop those that meet nothing (a sparse sweep whose
+        /// rings lie within twice `max_angle_deg` has every ray rendered, whatever this is).
         pub min_range: f32 = 40.0 => real(0.0, 1000.0).unit("m"),
         /// In the far field, a rendered point farther than this from the moved point is another surface (an
         /// occlusion edge, a gap in the scene): the ray keeps its moved point.
@@ -57,11 +57,11 @@ settings! {
         pub edge_ratio: f32 = 0.01 => above(0.0, 10.0).advanced(),
         /// ... or by more than this, whichever is larger.
         pub edge_min: f32 = 0.3 => above(0.0, 100.0).unit("m").advanced(),
-        /// The same, where every ray of a sparse sweep is rendered: adjacent sparse rings on the
-        /// ground lie metres apart in range, and a smaller step takes the nearer ring's range for the ray's.
+        /// The same, where every ray of a sparse sweep is rendered: adjacent sparse rings on the ground lie
+        /// metres apart in range, and a smaller step takes the nearer ring's range for the ray's.
         pub sparse_edge_min: f32 = 3.0 => above(0.0, 100.0).unit("m").advanced(),
-        /// Where every ray of a sparse sweep is rendered, a rendered point farther than this from the ray's moved point is another
-        /// surface, or none: the ray keeps its moved point.
+        /// Where every ray of a sparse sweep is rendered, a rendered point farther than this from the ray's moved
+        /// point is another surface, or none: the ray keeps its moved point.
         pub sparse_max_shift: f32 = 4.0 => above(0.0, 100.0).unit("m").advanced(),
         /// Interpolate between the scene points above and below a ray (off: the nearest one in angle, along the
         /// ray).

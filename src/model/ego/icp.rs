@@ -27,13 +27,13 @@ settings! {
         /// Iterations at three times the correspondence distance first (a step under `tolerance` there moves on
         /// to the final distance at once).
         pub coarse_iterations: usize = 4 => count(0, 10_000).advanced(),
-        /// Iteration limit per sweep pair.
+        /// Iteration limit per sweep pair (point to plane; a blind pair's point-to-point pass has its own).
         pub max_iterations: usize = 12 => count(1, 10_000).advanced(),
         /// Stop when the update's rotation (rad) and translation (m) are both below this.
         pub tolerance: f64 = 1e-4 => above(0.0, 1.0).advanced(),
         /// A point-to-plane problem is blind along a direction when the smallest eigenvalue of its translation
         /// block is below this share of the largest (few beams: every normal is a ring's or the ground's);
-        /// such a pair is registered point to point instead ([`super::point_icp`]). 0: never.
+        /// such a pair is registered point to point instead, with a wide gate. 0: never.
         pub degenerate_below: f64 = 0.14 => real(0.0, 1.0).advanced(),
     }
 }
@@ -49,14 +49,15 @@ pub struct Registration {
     pub rmse: f64,
     pub iterations: usize,
     /// Smallest over largest eigenvalue of the last iteration's translation block (Σ w n nᵀ over the inliers):
-    /// 1 when the normals pin every direction alike, near 0 when the problem cannot see one (0 without inliers).
-    pub conditioning: f64,
+    /// 1 when the normals pin every direction alike, near 0 when the problem cannot see one; `None` when no
+    /// iteration had inliers enough to solve.
+    pub conditioning: Option<f64>,
 }
 
 impl Registration {
     /// Whether the point-to-plane problem was too blind along some direction to trust (`degenerate_below`).
     pub fn is_degenerate(&self, config: &IcpConfig) -> bool {
-        self.conditioning < config.degenerate_below
+        self.conditioning.is_some_and(|c| c < config.degenerate_below)
     }
 }
 
@@ -158,7 +159,7 @@ impl PointToPlaneIcp {
         let mut pose = initial;
         let mut last = (0.0, 0.0);
         let mut iterations = 0;
-        let mut conditioning = 0.0;
+        let mut conditioning = None;
         if self.points.len() < 6 || source.len() < 6 {
             return Registration { pose, inlier_fraction: 0.0, rmse: f64::INFINITY, iterations, conditioning };
         }
@@ -203,7 +204,7 @@ impl PointToPlaneIcp {
             if count < 6 {
                 break;
             }
-            conditioning = translation_conditioning(&h);
+            conditioning = Some(translation_conditioning(&h));
             let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else { break };
             pose = se3_exp(&step) * pose;
             let small = step.fixed_rows::<3>(0).norm() < self.config.tolerance
@@ -303,6 +304,10 @@ mod tests {
         assert!(error.translation.vector.norm() < 0.02, "translation error {}", error.translation.vector.norm());
         assert!(error.rotation.angle() < 0.002, "rotation error {}", error.rotation.angle());
         assert!(found.inlier_fraction > 0.8);
+        // Too few points to solve: no conditioning, so not blind either.
+        let nothing = icp.register(&source[..3], Isometry3::identity());
+        assert_eq!(nothing.conditioning, None);
+        assert!(!nothing.is_degenerate(&IcpConfig::default()));
     }
 
     #[test]
@@ -329,10 +334,10 @@ mod tests {
         }
         let config = IcpConfig { voxel: 0.1, ..Default::default() };
         let blind = PointToPlaneIcp::new(&corridor, config).register(&corridor, Isometry3::identity());
-        assert!(blind.conditioning < 1e-3 && blind.is_degenerate(&config), "{}", blind.conditioning);
+        assert!(blind.conditioning.unwrap() < 1e-3 && blind.is_degenerate(&config), "{:?}", blind.conditioning);
         // The room's three walls and floor pin every direction.
         let room = room();
         let seeing = PointToPlaneIcp::new(&room, config).register(&room, Isometry3::identity());
-        assert!(seeing.conditioning > 0.3 && !seeing.is_degenerate(&config), "{}", seeing.conditioning);
+        assert!(seeing.conditioning.unwrap() > 0.3 && !seeing.is_degenerate(&config), "{:?}", seeing.conditioning);
     }
 }

@@ -25,16 +25,17 @@ const WIDE_ITERATIONS: usize = 40;
 const ITERATIONS: usize = 60;
 
 /// Registers `source` (downsampled at the configured voxel) onto the sweep `target` from `initial`, point to
-/// point: the pose maps source coordinates into target coordinates.
+/// point: the pose maps source coordinates into target coordinates. `None` when too few points pair up to solve
+/// the last iteration (the caller keeps what it had).
 pub fn register_point_to_point(
     target: &[[f32; 3]],
     source: &[[f32; 3]],
     initial: Isometry3<f64>,
     config: &IcpConfig,
-) -> Isometry3<f64> {
+) -> Option<Isometry3<f64>> {
     let target = downsample(target, config.voxel * 0.5);
     if target.len() < 6 || source.len() < 6 {
-        return initial;
+        return None;
     }
     let tree = NearestNeighbors::new(&target);
     let source: Vec<Point3<f64>> = source.iter().map(|p| Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
@@ -76,9 +77,9 @@ pub fn register_point_to_point(
             )
             .reduce(|| (Matrix6::zeros(), Vector6::zeros(), 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
         if count < 6 {
-            break;
+            return None;
         }
-        let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else { break };
+        let step = h.cholesky()?.solve(&(-g));
         pose = se3_exp(&step) * pose;
         let small =
             step.fixed_rows::<3>(0).norm() < config.tolerance && step.fixed_rows::<3>(3).norm() < config.tolerance;
@@ -88,7 +89,7 @@ pub fn register_point_to_point(
             break;
         }
     }
-    pose
+    Some(pose)
 }
 
 #[cfg(test)]
@@ -132,12 +133,14 @@ mod tests {
         // The source samples the street at other spots, as a sensor that moved does.
         let source: Vec<[f32; 3]> = street(2).iter().map(|p| transform_point(&inverse, p)).collect();
         let prepared = PointToPlaneIcp::new(&source, config);
-        let found = register_point_to_point(&target, prepared.points(), Isometry3::identity(), &config);
+        let found = register_point_to_point(&target, prepared.points(), Isometry3::identity(), &config).unwrap();
         let error = found.inverse() * truth;
         assert!(error.translation.vector.norm() < 0.05, "translation error {}", error.translation.vector.norm());
         assert!(error.rotation.angle() < 0.01, "rotation error {}", error.rotation.angle());
-        // Too few points to register: the initial pose back.
+        // Too few points to register, or none within the gate: nothing.
         let initial = Isometry3::translation(0.3, 0.0, 0.0);
-        assert_eq!(register_point_to_point(&target[..4], prepared.points(), initial, &config), initial);
+        assert_eq!(register_point_to_point(&target[..4], prepared.points(), initial, &config), None);
+        let far = Isometry3::translation(500.0, 0.0, 0.0);
+        assert_eq!(register_point_to_point(&target, prepared.points(), far, &config), None);
     }
 }

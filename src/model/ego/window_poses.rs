@@ -39,7 +39,7 @@ pub struct EgoMotion {
     target: Option<(Time, PointToPlaneIcp)>,
     /// Pairs registered since construction (a measure of the cache's work).
     registrations: u64,
-    /// Of those, the pairs whose point-to-plane problem was degenerate (registered point to point).
+    /// Of those, the pairs whose point-to-plane problem was degenerate and that were registered point to point.
     degenerate: u64,
 }
 
@@ -123,11 +123,13 @@ impl EgoMotion {
         // next pair's target.
         let newest = PointToPlaneIcp::new(&to.xyz, self.config.icp);
         let registration = target.register_downsampled(newest.points(), guess);
-        let pose = if registration.is_degenerate(&self.config.icp) {
-            self.degenerate += 1;
-            register_point_to_point(&from.xyz, newest.points(), guess, &self.config.icp)
-        } else {
-            registration.pose
+        let blind = registration.is_degenerate(&self.config.icp);
+        let pose = match blind.then(|| register_point_to_point(&from.xyz, newest.points(), guess, &self.config.icp)) {
+            Some(Some(pose)) => {
+                self.degenerate += 1;
+                pose
+            }
+            _ => registration.pose,
         };
         self.target = Some((to.stamp, newest));
         pose
