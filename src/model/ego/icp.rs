@@ -5,10 +5,10 @@
 //! distance (wide for the first iterations, then tight), weights the pair with a Cauchy kernel, and solves the
 //! linearised 6×6 normal equations of Σ w (n·(Tp − q))² for a twist applied on the left.
 
-use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
 
-use super::se3::se3_exp;
+use super::se3::{se3_exp, transform_point};
 use crate::cloud::sampling::voxel_indices;
 use crate::cloud::NearestNeighbors;
 use crate::schema::{above, count, real, settings};
@@ -125,7 +125,7 @@ fn least_spread_axis(cov: &Matrix3<f64>) -> Vector3<f64> {
     row.cross(&least_aligned).normalize()
 }
 
-fn to_vec(p: &[f32; 3]) -> Vector3<f64> {
+pub(super) fn to_vec(p: &[f32; 3]) -> Vector3<f64> {
     Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)
 }
 
@@ -155,7 +155,6 @@ impl PointToPlaneIcp {
 
     /// [`PointToPlaneIcp::register`] for a source already downsampled at the configured voxel.
     pub fn register_downsampled(&self, source: &[[f32; 3]], initial: Isometry3<f64>) -> Registration {
-        let source: Vec<Point3<f64>> = source.iter().map(|p| Point3::from(to_vec(p))).collect();
         let mut pose = initial;
         let mut last = (0.0, 0.0);
         let mut iterations = 0;
@@ -169,13 +168,7 @@ impl PointToPlaneIcp {
             let coarse = coarse_left > 0;
             coarse_left = coarse_left.saturating_sub(1);
             let max_d = self.config.max_correspondence as f64 * if coarse { 3.0 } else { 1.0 };
-            let moved: Vec<[f32; 3]> = source
-                .iter()
-                .map(|p| {
-                    let q = pose * p;
-                    [q.x as f32, q.y as f32, q.z as f32]
-                })
-                .collect();
+            let moved: Vec<[f32; 3]> = source.iter().map(|p| transform_point(&pose, p)).collect();
             let nearest = self.tree.nearest(&moved);
             let kernel = max_d / 3.0;
             let (h, g, count, sq) = (0..moved.len())
@@ -239,7 +232,7 @@ fn translation_conditioning(h: &Matrix6<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{SymmetricEigen, Translation3, UnitQuaternion};
+    use nalgebra::{Point3, SymmetricEigen, Translation3, UnitQuaternion};
 
     #[test]
     fn the_least_spread_axis_is_the_iterative_solvers_smallest_eigenvector() {

@@ -8,11 +8,11 @@
 //! The target is kept at half the registration voxel so that a source point finds a sample of the surface near
 //! it rather than one a voxel away.
 
-use nalgebra::{Isometry3, Matrix6, Point3, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
 
-use super::icp::{downsample, IcpConfig};
-use super::se3::se3_exp;
+use super::icp::{downsample, to_vec, IcpConfig};
+use super::se3::{se3_exp, transform_point};
 use crate::cloud::NearestNeighbors;
 
 /// Gate of the wide stage, in units of the configured correspondence distance: a sparse sensor's pair 0.2 s
@@ -38,20 +38,13 @@ pub fn register_point_to_point(
         return None;
     }
     let tree = NearestNeighbors::new(&target);
-    let source: Vec<Point3<f64>> = source.iter().map(|p| Point3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
     let mut pose = initial;
     let mut wide_left = WIDE_ITERATIONS;
     for _ in 0..ITERATIONS {
         let wide = wide_left > 0;
         wide_left = wide_left.saturating_sub(1);
         let gate = config.max_correspondence as f64 * if wide { WIDE_GATE } else { FINAL_GATE };
-        let moved: Vec<[f32; 3]> = source
-            .iter()
-            .map(|p| {
-                let q = pose * p;
-                [q.x as f32, q.y as f32, q.z as f32]
-            })
-            .collect();
+        let moved: Vec<[f32; 3]> = source.iter().map(|p| transform_point(&pose, p)).collect();
         let nearest = tree.nearest(&moved);
         let kernel = gate / 3.0;
         let (h, g, count) = (0..moved.len())
@@ -60,9 +53,8 @@ pub fn register_point_to_point(
             .fold(
                 || (Matrix6::<f64>::zeros(), Vector6::<f64>::zeros(), 0usize),
                 |(mut h, mut g, count), i| {
-                    let p = Vector3::new(moved[i][0] as f64, moved[i][1] as f64, moved[i][2] as f64);
-                    let q = target[nearest.index[i] as usize];
-                    let r = p - Vector3::new(q[0] as f64, q[1] as f64, q[2] as f64);
+                    let p = to_vec(&moved[i]);
+                    let r = p - to_vec(&target[nearest.index[i] as usize]);
                     let w = 1.0 / (1.0 + r.norm_squared() / (kernel * kernel));
                     // Residual component a against a left twist (ω, v): ∂r_a = (p × e_a)·ω + v_a.
                     for a in 0..3 {
