@@ -11,9 +11,9 @@ use lidar_upsampler::pipeline::{Interval, OutputKind, Schedule, Upsampler};
 use lidar_upsampler::sim::{SceneConfig, SensorConfig, Simulator};
 
 /// The real-time config forecasting 50 and 100 ms after its newest sweep: closer to the truth than copying the
-/// newest sweep on every point, and far closer above the ground, where the vehicles that move are extrapolated
-/// with the motion the window shows for them. (The F-score is not asserted: on the simulator's flat ground a
-/// copied sweep's rings lie exactly where the sensor draws them, and the re-cast ground does not match that.)
+/// newest sweep on every point and on the F-score (the simulator's 32 beams over 40° are sparse rings: the ground
+/// keeps its own ranges, as a copied sweep's does on its flat ground), and far closer above the ground, where the
+/// vehicles that move are extrapolated with the motion the window shows for them.
 #[test]
 fn a_forecast_sweep_matches_the_scene_at_its_stamp() {
     let simulator = Simulator::new(&SceneConfig::default(), SensorConfig::default());
@@ -42,6 +42,7 @@ fn a_forecast_sweep_matches_the_scene_at_its_stamp() {
             (sweep_score(&out[0].cloud.xyz, &truth.xyz, ground), sweep_score(&newest.xyz, &truth.xyz, ground));
         eprintln!("{ahead} periods ahead: forecast {ours:?}, copy-last {last:?}");
         assert!(ours.cd < last.cd, "CD {} against copy-last's {}", ours.cd, last.cd);
+        assert!(ours.f10 > last.f10, "F {} against copy-last's {}", ours.f10, last.f10);
         assert!(ours.cd_obj < 0.5 * last.cd_obj, "above ground {} against copy-last's {}", ours.cd_obj, last.cd_obj);
     }
 }
