@@ -1,6 +1,7 @@
-//! Small synthetic scenes shared by the models' tests: a blob of points translating at constant velocity, and the
-//! check every learned model must pass on it (a short fit beats copy-nearest at the interval midpoint), and the
-//! papers' model settings the networks' tests start from.
+//! Small synthetic scenes shared by the models' tests: a blob of points translating at constant velocity, a box
+//! room and a street of pillars seen by a moving sensor, the check every learned model must pass on the blob (a
+//! short fit beats copy-nearest at the interval midpoint), and the papers' model settings the networks' tests
+//! start from.
 
 use crate::cloud::{Cloud, Time};
 use crate::metrics::chamfer;
@@ -29,6 +30,38 @@ pub fn blob(n: usize, shift: f32) -> Vec<[f32; 3]> {
             [a.cos() * b.sin() + shift, a.sin() * b.sin(), b.cos()]
         })
         .collect()
+}
+
+/// A floor and one wall sampled at random spots (`seed`), and pillars at irregular spacing beside them, their
+/// faces every 0.1 m: a street, as two sweeps from different spots sample it.
+pub fn street(seed: u64) -> Vec<[f32; 3]> {
+    let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut uniform = move || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut points = Vec::new();
+    for _ in 0..400 {
+        points.push([12.0 * uniform(), 6.0 * uniform(), 0.0]);
+        points.push([12.0 * uniform(), 6.0, 3.0 * uniform()]);
+    }
+    for x in [1.0, 2.7, 5.1, 6.4, 9.5] {
+        for k in 0..20 {
+            let z = 0.1 * k as f32;
+            for m in 0..6 {
+                let u = 0.1 * m as f32;
+                points.extend([[x + u, 3.0, z], [x + u, 3.6, z], [x, 3.0 + u, z], [x + 0.6, 3.0 + u, z]]);
+            }
+        }
+    }
+    points
+}
+
+/// Sweep `k` of [`street`] (its floor and wall sampled afresh for each sweep) seen from a sensor that moves 0.6 m per
+/// 0.1 s along x.
+pub fn street_sweep(k: i64) -> Cloud {
+    let xyz = street(k as u64 + 1).into_iter().map(|p| [p[0] - 0.6 * k as f32, p[1], p[2]]).collect();
+    Cloud::from_xyz("l", Time::from_nanos(k * 100_000_000), xyz)
 }
 
 /// Sweep `k` of a static box room (floor and three walls, 0.25 m grid) seen from a sensor that moves 0.3 m per

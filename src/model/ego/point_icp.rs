@@ -88,32 +88,8 @@ pub fn register_point_to_point(
 mod tests {
     use super::*;
     use crate::model::ego::{transform_point, PointToPlaneIcp};
+    use crate::model::test_scenes::street;
     use nalgebra::{Translation3, UnitQuaternion};
-
-    /// A floor and one wall sampled at random spots (`seed`), and pillars at irregular spacing beside them, their
-    /// faces every 0.1 m: a street, as two sweeps from different spots sample it.
-    fn street(seed: u64) -> Vec<[f32; 3]> {
-        let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        let mut uniform = move || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (state >> 40) as f32 / (1u64 << 24) as f32
-        };
-        let mut points = Vec::new();
-        for _ in 0..400 {
-            points.push([12.0 * uniform(), 6.0 * uniform(), 0.0]);
-            points.push([12.0 * uniform(), 6.0, 3.0 * uniform()]);
-        }
-        for x in [1.0, 2.7, 5.1, 6.4, 9.5] {
-            for k in 0..20 {
-                let z = 0.1 * k as f32;
-                for m in 0..6 {
-                    let u = 0.1 * m as f32;
-                    points.extend([[x + u, 3.0, z], [x + u, 3.6, z], [x, 3.0 + u, z], [x + 0.6, 3.0 + u, z]]);
-                }
-            }
-        }
-        points
-    }
 
     #[test]
     fn recovers_a_metre_of_travel_from_the_identity() {

@@ -176,6 +176,32 @@ mod tests {
     }
 
     #[test]
+    fn a_blind_pair_is_registered_point_to_point() {
+        let sweeps: Vec<std::sync::Arc<Cloud>> =
+            (0..4).map(crate::model::test_scenes::street_sweep).map(std::sync::Arc::new).collect();
+        // The street's pillars pin the direction of travel: no pair is blind.
+        let mut seeing = EgoMotion::new(room_config());
+        let planar = seeing.window_poses(&sweeps);
+        assert_eq!(seeing.degenerate_registrations(), 0);
+        // Every pair called blind: each is registered again point to point, and that pose is the one kept.
+        let mut config = room_config();
+        config.icp.degenerate_below = 1.0;
+        let mut blind = EgoMotion::new(config);
+        let poses = blind.window_poses(&sweeps);
+        assert_eq!((blind.registrations(), blind.degenerate_registrations()), (3, 3));
+        for (k, (pose, planar)) in poses.iter().zip(&planar).enumerate().skip(1) {
+            let truth = Translation3::new(0.6 * k as f64, 0.0, 0.0);
+            let error = (pose.translation.vector - truth.vector).norm();
+            eprintln!(
+                "sweep {k}: point to point {error} m off, apart from point to plane by {}",
+                (pose.translation.vector - planar.translation.vector).norm()
+            );
+            assert!(error < 0.05, "sweep {k}: {:?}", pose.translation);
+            assert_ne!(pose, planar, "sweep {k}: the point-to-point pose");
+        }
+    }
+
+    #[test]
     fn given_poses_replace_registration_for_one_window() {
         let sweeps: Vec<std::sync::Arc<Cloud>> = (0..5).map(sweep).map(std::sync::Arc::new).collect();
         let mut ego = EgoMotion::new(room_config());
