@@ -7,10 +7,9 @@
 
 mod common;
 
-use std::sync::Arc;
-
 use lidar_upsampler::cloud::Cloud;
-use lidar_upsampler::model::ego::{EgoMotion, EgoMotionConfig};
+use lidar_upsampler::eval::{odometry, DatasetKind, Sequence};
+use lidar_upsampler::pipeline::UpsamplerConfig;
 
 /// KISS-ICP's motion (m) between consecutive scans of `ouster-os0-8`.
 const KISS_ICP_OS0_8_PER_SCAN: [f64; 9] = [0.578, 0.564, 0.647, 0.658, 0.653, 0.853, 0.846, 0.824, 0.627];
@@ -21,19 +20,15 @@ const KISS_ICP_KITTI_16_MEAN: f64 = 1.0197;
 /// The same, fed every second scan (what the replay protocol's factor 2 registers): motion per pair of scans.
 const KISS_ICP_OS0_8_EVERY_SECOND: [f64; 4] = [1.409, 1.525, 1.508, 1.584];
 
-/// The engine's registered motion (m) between consecutive sweeps of `clouds`, as the window slides over them, and
-/// how many of those pairs were registered point to point (point-to-plane blind).
-fn registered_motion(clouds: &[Cloud]) -> (Vec<f64>, u64) {
-    let clouds: Vec<Arc<Cloud>> = clouds.iter().cloned().map(Arc::new).collect();
-    let mut ego = EgoMotion::new(EgoMotionConfig::default());
-    let mut steps = Vec::new();
-    for (w, window) in clouds.windows(4).enumerate() {
-        let poses = ego.window_poses(window);
-        let first = if w == 0 { 1 } else { 3 };
-        steps.extend((first..4).map(|k| (poses[k - 1].inverse() * poses[k]).translation.vector.norm()));
-    }
-    assert_eq!(steps.len(), clouds.len() - 1);
-    (steps, ego.degenerate_registrations())
+/// The engine's registered motion (m) between consecutive input sweeps — every `factor`-th of `clouds` — as the
+/// window slides over them (`eval --protocol odometry`), and how many of those pairs were registered point to
+/// point (point-to-plane blind).
+fn registered_motion(clouds: &[Cloud], factor: usize) -> (Vec<f64>, u64) {
+    let sequence = Sequence { name: "shared bag".into(), kind: DatasetKind::Lidar, frames: clouds.to_vec() };
+    let report = odometry(&sequence, &UpsamplerConfig::default(), factor, &[]).unwrap();
+    let steps: Vec<f64> = report.steps.iter().map(|s| s.motion_per_scan_m * factor as f64).collect();
+    assert_eq!(steps.len(), (clouds.len() - 1) / factor);
+    (steps, report.point_to_point_pairs)
 }
 
 fn mean(values: &[f64]) -> f64 {
@@ -47,8 +42,7 @@ fn mean(values: &[f64]) -> f64 {
 fn an_8_beam_sensor_moves_as_far_as_kiss_icp_says() {
     let clouds = common::clouds(common::data("ouster-os0-8"), "/os_cloud_node/points");
     for (spacing, kiss) in [(1, &KISS_ICP_OS0_8_PER_SCAN[..]), (2, &KISS_ICP_OS0_8_EVERY_SECOND[..])] {
-        let every: Vec<Cloud> = clouds.iter().step_by(spacing).cloned().collect();
-        let (ours, degenerate) = registered_motion(&every);
+        let (ours, degenerate) = registered_motion(&clouds, spacing);
         eprintln!("every {spacing}: ours {ours:.3?}, KISS-ICP {kiss:?}");
         assert_eq!(ours.len(), kiss.len());
         assert_eq!(degenerate, ours.len() as u64, "every pair point to point");
@@ -71,7 +65,7 @@ fn dense_and_16_beam_sweeps_keep_point_to_plane() {
         ("kitti360-3000-16", "/velodyne_points", 50, Some(KISS_ICP_KITTI_16_MEAN)),
     ] {
         let clouds = common::clouds(common::data(bag), topic);
-        let (motion, degenerate) = registered_motion(&clouds[..sweeps.min(clouds.len())]);
+        let (motion, degenerate) = registered_motion(&clouds[..sweeps.min(clouds.len())], 1);
         assert_eq!(degenerate, 0, "{bag}: {degenerate} pairs point to point");
         assert!(motion.iter().all(|m| m.is_finite()), "{bag}: {motion:?}");
         if let Some(kiss) = kiss {

@@ -146,27 +146,32 @@ fn write_json(path: Option<&Path>, report: &impl serde::Serialize) -> anyhow::Re
     Ok(())
 }
 
+/// The sensor's poses from a bag's `/tf`, in stamp order ([`crate::bag::sensor_poses`]).
+type SensorPoses = Vec<(crate::cloud::Time, nalgebra::Isometry3<f64>)>;
+
+/// The bag's topic as a sequence, and the sensor's poses from its `/tf` (none with `--ignore-tf`).
+fn bag_and_poses(args: &EvalArgs) -> anyhow::Result<(super::Sequence, SensorPoses)> {
+    let bag = args.bag.as_deref().ok_or_else(|| UsageError("--dhb is for --protocol paper only".into()))?;
+    let sequence = load_bag(bag, args.topic.as_deref().expect("clap requires --topic"))?;
+    let poses = match (args.ignore_tf, sequence.frames.first()) {
+        (false, Some(first)) => crate::bag::sensor_poses(&crate::bag::BagReader::open(bag)?, &first.frame_id)?,
+        _ => Vec::new(),
+    };
+    Ok((sequence, poses))
+}
+
 pub fn run_eval_command(args: &EvalArgs) -> anyhow::Result<()> {
     args.check()?;
     let engine = args.engine()?;
     if args.protocol == "odometry" {
-        let bag = args.bag.as_deref().ok_or_else(|| UsageError("--dhb is for --protocol paper only".into()))?;
-        let sequence = load_bag(bag, args.topic.as_deref().expect("clap requires --topic"))?;
-        let poses = match sequence.frames.first() {
-            Some(first) => crate::bag::sensor_poses(&crate::bag::BagReader::open(bag)?, &first.frame_id)?,
-            None => Vec::new(),
-        };
+        // The bag's /tf is the reference here, never an input: --ignore-tf is refused.
+        let (sequence, poses) = bag_and_poses(args)?;
         let report = odometry(&sequence, &engine, args.factor.unwrap_or(1), &poses)?;
         print!("{}", report.table());
         return write_json(args.json.as_deref(), &report);
     }
     if args.protocol == "replay" || args.protocol == "forecast" {
-        let bag = args.bag.as_deref().ok_or_else(|| UsageError("--dhb is for --protocol paper only".into()))?;
-        let sequence = load_bag(bag, args.topic.as_deref().expect("clap requires --topic"))?;
-        let poses = match (args.ignore_tf, sequence.frames.first()) {
-            (false, Some(first)) => crate::bag::sensor_poses(&crate::bag::BagReader::open(bag)?, &first.frame_id)?,
-            _ => Vec::new(),
-        };
+        let (sequence, poses) = bag_and_poses(args)?;
         if args.protocol == "forecast" {
             let options = ForecastOptions { factor: args.factor.unwrap_or(2), intervals: args.intervals };
             let bar = progress_bar(&format!("forecast {}", engine.model.kind.name()));

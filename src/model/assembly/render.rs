@@ -43,8 +43,8 @@ settings! {
         pub enabled: bool = true => switch(),
         /// Render only the far field: the rays whose moved point lies at least this far from the sensor
         /// (horizontally); every other ray, and every ray that meets nothing, keeps its moved point, so the sweep
-        /// keeps its points, order and count. 0: render every ray and drop those that meet nothing (a sparse sweep whose
-        /// rings lie within twice `max_angle_deg` has every ray rendered, whatever this is).
+        /// keeps its points, order and count. 0: render every ray and drop those that meet nothing (a sparse sweep
+        /// whose rings lie within twice `max_angle_deg` has every ray rendered, whatever this is).
         pub min_range: f32 = 40.0 => real(0.0, 1000.0).unit("m"),
         /// In the far field, a rendered point farther than this from the moved point is another surface (an
         /// occlusion edge, a gap in the scene): the ray keeps its moved point.

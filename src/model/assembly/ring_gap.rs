@@ -4,9 +4,10 @@
 //! HDL-64E's 0.45°), a sweep moved rigidly to t puts its rings near rings the sensor draws at t; where they lie
 //! far apart (1.0–1.3° on the shared 16-beam bag, 11° on an 8-beam OS0), the moved rings land between the
 //! sensor's: the ground keeps its own ranges, and where a ray between two rings still reaches them, the sweep is
-//! drawn along the sensor's own rays ([`super::render`]; the assembler's rule, docs/design.md "Assembly"). The spacing is measured per sweep, so no sensor model or beam field is needed: in thin
-//! azimuth wedges ([`WEDGE_HALF_WIDTH`] either side of the four axes) the points of one firing column are sorted by
-//! elevation, and the median step between neighbours that are not the same ring ([`SAME_RING_DEG`]) is the
+//! drawn along the sensor's own rays ([`super::render`]; the assembler's rule, docs/design.md "Assembly"). The
+//! spacing is measured per sweep, so no sensor model or beam field is needed: in thin azimuth wedges
+//! ([`WEDGE_HALF_WIDTH`] either side of the four axes) the points of one firing column are sorted by elevation,
+//! and the median step between neighbours that are not the same ring ([`SAME_RING_DEG`]) is the
 //! spacing. The median holds while most steps are between adjacent rings (a missing return, off the sky or glass,
 //! makes one double step), and the steps between a ring's own points in a wedge are nearly zero and left out.
 

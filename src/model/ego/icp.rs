@@ -200,8 +200,7 @@ impl PointToPlaneIcp {
             conditioning = Some(translation_conditioning(&h));
             let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else { break };
             pose = se3_exp(&step) * pose;
-            let small = step.fixed_rows::<3>(0).norm() < self.config.tolerance
-                && step.fixed_rows::<3>(3).norm() < self.config.tolerance;
+            let small = settled(&step, self.config.tolerance);
             // Settled at the wide distance: on to the tight one at once; settled there: done.
             if small && coarse {
                 coarse_left = 0;
@@ -211,6 +210,11 @@ impl PointToPlaneIcp {
         }
         Registration { pose, inlier_fraction: last.0, rmse: last.1, iterations, conditioning }
     }
+}
+
+/// Whether an update `step` (rotation, then translation) is below `tolerance` in both parts: the iteration settled.
+pub(super) fn settled(step: &Vector6<f64>, tolerance: f64) -> bool {
+    step.fixed_rows::<3>(0).norm() < tolerance && step.fixed_rows::<3>(3).norm() < tolerance
 }
 
 /// Smallest over largest eigenvalue of the translation block of a point-to-plane normal matrix (0 when it is

@@ -11,7 +11,7 @@
 use nalgebra::{Isometry3, Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
 
-use super::icp::{downsample, to_vec, IcpConfig};
+use super::icp::{downsample, settled, to_vec, IcpConfig};
 use super::se3::{se3_exp, transform_point};
 use crate::cloud::NearestNeighbors;
 
@@ -25,8 +25,8 @@ const WIDE_ITERATIONS: usize = 40;
 const ITERATIONS: usize = 60;
 
 /// Registers `source` (downsampled at the configured voxel) onto the sweep `target` from `initial`, point to
-/// point: the pose maps source coordinates into target coordinates. `None` when too few points pair up to solve
-/// the last iteration (the caller keeps what it had).
+/// point: the pose maps source coordinates into target coordinates. `None` when either cloud has too few points, or
+/// an iteration too few pairs within its gate to solve (the caller keeps what it had).
 pub fn register_point_to_point(
     target: &[[f32; 3]],
     source: &[[f32; 3]],
@@ -73,8 +73,7 @@ pub fn register_point_to_point(
         }
         let step = h.cholesky()?.solve(&(-g));
         pose = se3_exp(&step) * pose;
-        let small =
-            step.fixed_rows::<3>(0).norm() < config.tolerance && step.fixed_rows::<3>(3).norm() < config.tolerance;
+        let small = settled(&step, config.tolerance);
         if small && wide {
             wide_left = 0;
         } else if small {

@@ -123,14 +123,13 @@ impl EgoMotion {
         // next pair's target.
         let newest = PointToPlaneIcp::new(&to.xyz, self.config.icp);
         let registration = target.register_downsampled(newest.points(), guess);
-        let blind = registration.is_degenerate(&self.config.icp);
-        let pose = match blind.then(|| register_point_to_point(&from.xyz, newest.points(), guess, &self.config.icp)) {
-            Some(Some(pose)) => {
-                self.degenerate += 1;
-                pose
-            }
-            _ => registration.pose,
+        let point_to_point = if registration.is_degenerate(&self.config.icp) {
+            register_point_to_point(&from.xyz, newest.points(), guess, &self.config.icp)
+        } else {
+            None
         };
+        self.degenerate += point_to_point.is_some() as u64;
+        let pose = point_to_point.unwrap_or(registration.pose);
         self.target = Some((to.stamp, newest));
         pose
     }
