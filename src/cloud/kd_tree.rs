@@ -253,6 +253,28 @@ impl KdTree {
         });
     }
 
+    #[doc(hidden)]
+    pub fn tmp_leaf_of(&self, query: &[f32; 3]) -> u32 {
+        let mut node = 0u32;
+        loop {
+            let n = self.nodes[node as usize];
+            if n.axis == LEAF_AXIS {
+                return n.a;
+            }
+            node = if query[n.axis as usize] - n.split < 0.0 { n.a } else { n.b };
+        }
+    }
+
+    #[doc(hidden)]
+    pub fn tmp_visits(&self, query: &[f32; 3], r2: f32) -> u32 {
+        let mut c = 0;
+        self.search(query, |_, _| {
+            c += 1;
+            r2
+        });
+        c
+    }
+
     /// Visits the leaves in search order: `visit` gets each leaf's block and point count and returns the
     /// squared radius that still matters; a subtree beyond it is skipped.
     fn search(&self, query: &[f32; 3], mut visit: impl FnMut(usize, usize) -> f32) {
@@ -307,10 +329,12 @@ fn build(entries: &mut [([f32; 3], u32)], offset: usize) -> Vec<Node> {
         return vec![Node { split: 0.0, axis: LEAF_AXIS, a: offset as u32, b: (offset + n) as u32 }];
     }
     let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    // Plain comparisons, not `f32::min`: every entry is finite or +∞ (no NaN to handle), and they compile to
+    // single min/max instructions where `min`'s NaN rule does not.
     for (p, _) in entries.iter() {
         for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
+            lo[k] = if p[k] < lo[k] { p[k] } else { lo[k] };
+            hi[k] = if p[k] > hi[k] { p[k] } else { hi[k] };
         }
     }
     let axis = (0..3).max_by(|&x, &y| (hi[x] - lo[x]).total_cmp(&(hi[y] - lo[y]))).expect("three axes");

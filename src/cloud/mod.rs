@@ -11,6 +11,7 @@ pub mod kd_tree;
 pub mod message;
 pub mod neighbors;
 pub mod sampling;
+pub mod voxel_ids;
 pub mod voxel_key;
 
 pub use codec::{decode, encode, CodecError, DecodeReport};

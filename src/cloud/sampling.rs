@@ -6,7 +6,8 @@ use rand::seq::index;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::voxel_key::{voxel_key, voxel_map};
+use super::voxel_ids::VoxelIds;
+use super::voxel_key::voxel_key;
 use super::Cloud;
 
 /// `k` distinct indices out of `0..n` chosen uniformly with a seeded generator (all of them, shuffled, if
@@ -27,13 +28,12 @@ pub fn voxel_indices(xyz: &[[f32; 3]], voxel: f32) -> Vec<usize> {
     assert!(voxel > 0.0, "voxel size must be positive");
     let inv = 1.0 / voxel;
     // voxel → slot; per slot: sum of coordinates and count, then the point nearest their mean.
-    let mut slots = voxel_map::<u32>(xyz.len() / 4);
+    let mut slots = VoxelIds::with_capacity(xyz.len() / 4);
     let mut slot_of = Vec::with_capacity(xyz.len());
     let mut sums: Vec<([f64; 3], u32)> = Vec::new();
     for p in xyz {
-        let next = sums.len() as u32;
-        let slot = *slots.entry(voxel_key(p, inv)).or_insert(next);
-        if slot == next {
+        let slot = slots.id_or_insert(voxel_key(p, inv));
+        if slot as usize == sums.len() {
             sums.push(([0.0; 3], 0));
         }
         let entry = &mut sums[slot as usize];
@@ -64,17 +64,17 @@ pub struct VoxelGroups {
 /// Groups `xyz` into cubic voxels of edge `voxel` (> 0), in order of first appearance.
 pub fn voxel_groups(xyz: &[[f32; 3]], voxel: f32) -> VoxelGroups {
     let inv = 1.0 / voxel;
-    let mut index = voxel_map::<u32>(xyz.len() / 2);
+    let mut index = VoxelIds::with_capacity(xyz.len() / 4);
     let mut representatives = Vec::new();
     let group_of = xyz
         .iter()
         .enumerate()
         .map(|(i, p)| {
-            let key = voxel_key(p, inv);
-            *index.entry(key).or_insert_with(|| {
+            let group = index.id_or_insert(voxel_key(p, inv));
+            if group as usize == representatives.len() {
                 representatives.push(i);
-                (representatives.len() - 1) as u32
-            })
+            }
+            group
         })
         .collect();
     VoxelGroups { representatives, group_of }

@@ -1,13 +1,13 @@
-//! Integer voxel keys and the hash map they index: a multiplicative hash (SipHash's DoS resistance buys
-//! nothing for voxel keys of our own sweeps and costs a third of a grouping pass).
+//! Integer voxel keys, and a multiplicative hash for small integer keys (SipHash's DoS resistance buys nothing
+//! for keys of our own sweeps and costs more than the lookups' other work).
 //!
-//! Both are on the hot path of every voxel pass over a 100k-point sweep (ICP's downsampling, the shared flow,
-//! the moving-point test, the object grouping), so a key costs one multiply per coordinate and no call: a
-//! `[i32; 3]` is hashed as its length and three words (not twenty byte rounds), and the floor is an integer
-//! conversion (without SSE4.1, `f32::floor` is a call into libm).
+//! A key is on the hot path of every voxel pass over a 100k-point sweep (ICP's downsampling, the shared flow,
+//! the moving-point test, the object grouping; numbered by [`super::voxel_ids::VoxelIds`]), so it costs one
+//! multiply per coordinate and no call: the floor is an integer conversion (without SSE4.1, `f32::floor` is a
+//! call into libm). The hash is one round per word (a `[i32; 3]` is its length and three words, not twenty
+//! byte rounds).
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
+use std::hash::Hasher;
 
 /// A multiplicative hash for small integer keys.
 #[derive(Default)]
@@ -42,14 +42,6 @@ impl Hasher for VoxelKeyHasher {
     }
 }
 
-/// A map keyed by voxel.
-pub type VoxelMap<V> = HashMap<[i32; 3], V, BuildHasherDefault<VoxelKeyHasher>>;
-
-/// An empty [`VoxelMap`] with room for `capacity` voxels.
-pub fn voxel_map<V>(capacity: usize) -> VoxelMap<V> {
-    HashMap::with_capacity_and_hasher(capacity, Default::default())
-}
-
 /// The voxel of edge `1 / inverse_edge` holding `p`.
 pub fn voxel_key(p: &[f32; 3], inverse_edge: f32) -> [i32; 3] {
     p.map(|v| floor_to_i32(v * inverse_edge))
@@ -65,7 +57,7 @@ pub fn floor_to_i32(v: f32) -> i32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::hash::BuildHasher;
+    use std::hash::{BuildHasher, BuildHasherDefault};
 
     #[test]
     fn the_floor_is_f32_floor_cast_to_i32() {
@@ -117,11 +109,11 @@ mod tests {
                 }
             }
         }
-        // The map itself: every key found again with its own value.
-        let mut map = voxel_map::<i32>(0);
+        // A map with it: every key found again with its own value.
+        let mut map: std::collections::HashMap<u32, u32, BuildHasherDefault<VoxelKeyHasher>> = Default::default();
         for k in 0..1000 {
-            map.insert([k, -k, k / 7], k);
+            map.insert(k * 7919, k);
         }
-        assert!((0..1000).all(|k| map[&[k, -k, k / 7]] == k));
+        assert!((0..1000).all(|k| map[&(k * 7919)] == k));
     }
 }

@@ -37,9 +37,12 @@
 //! object's points share one motion, and registering the object as a whole uses all of their evidence at once.
 //! The network's residual still moves the moving points that belong to no registered object.
 
+use std::hash::BuildHasherDefault;
+
 use rayon::prelude::*;
 
-use crate::cloud::voxel_key::{floor_to_i32, voxel_key, voxel_map, VoxelMap};
+use crate::cloud::voxel_ids::VoxelIds;
+use crate::cloud::voxel_key::{floor_to_i32, voxel_key, VoxelKeyHasher};
 use crate::cloud::NearestNeighbors;
 use crate::model::ego::normal_of;
 use crate::schema::{above, real, settings, switch};
@@ -144,8 +147,10 @@ pub fn moved_objects(
         let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
         (MIN_RANGE..=MAX_RANGE).contains(&r) && p[2].abs() <= MAX_RANGE && !ground.is_ground(p)
     };
-    let near_above = indices_where(near, &above);
-    let other_above: Vec<[f32; 3]> = other.par_iter().copied().filter(|p| above(p)).collect();
+    // Each point's test once: the way back asks it again of both sweeps.
+    let (near_up, other_up) = (above_mask(near, &above), above_mask(other, &above));
+    let near_above = indices_where(&near_up, |_| true);
+    let other_above = points_where(other, &other_up, |_| true);
     if near_above.is_empty() || other_above.is_empty() {
         return Vec::new();
     }
@@ -154,9 +159,9 @@ pub fn moved_objects(
     if config.both_ways && !forward.failed.is_empty() {
         // Only around the objects that found no shift: the other sweep's objects there, registered back.
         let region = Region::around(near, forward.failed.iter().map(|f| f.as_slice()), REVERSE_REACH);
-        let inside = |p: &[f32; 3]| region.contains(p) && above(p);
-        let near_inside: Vec<[f32; 3]> = near.par_iter().copied().filter(|p| inside(p)).collect();
-        let backward = registered(other, &indices_where(other, &inside), &near_inside, config);
+        let near_inside = points_where(near, &near_up, |p| region.contains(p));
+        let other_inside = indices_where(&other_up, |i| region.contains(&other[i]));
+        let backward = registered(other, &other_inside, &near_inside, config);
         moved.extend(reversed(near, &forward.failed, other, &backward.moved, &forward.surface, config));
     }
     match beyond.filter(|_| config.confirm && !moved.is_empty()) {
@@ -165,9 +170,19 @@ pub fn moved_objects(
     }
 }
 
-/// The indices of the points of `xyz` for which `keep` holds.
-fn indices_where(xyz: &[[f32; 3]], keep: &(impl Fn(&[f32; 3]) -> bool + Sync)) -> Vec<u32> {
-    (0..xyz.len() as u32).into_par_iter().filter(|&i| keep(&xyz[i as usize])).collect()
+/// Whether each point of `xyz` is above the ground (`above`).
+fn above_mask(xyz: &[[f32; 3]], above: &(impl Fn(&[f32; 3]) -> bool + Sync)) -> Vec<bool> {
+    xyz.par_iter().map(above).collect()
+}
+
+/// The indices of the points marked in `mask` for which `keep` (given the index) holds, in order.
+fn indices_where(mask: &[bool], keep: impl Fn(usize) -> bool + Sync) -> Vec<u32> {
+    (0..mask.len() as u32).into_par_iter().filter(|&i| mask[i as usize] && keep(i as usize)).collect()
+}
+
+/// The points of `xyz` marked in `mask` for which `keep` holds, in order.
+fn points_where(xyz: &[[f32; 3]], mask: &[bool], keep: impl Fn(&[f32; 3]) -> bool + Sync) -> Vec<[f32; 3]> {
+    xyz.par_iter().zip(mask).filter(|&(p, &up)| up && keep(p)).map(|(p, _)| *p).collect()
 }
 
 /// One direction's registrations: the objects that moved onto the other sweep, the candidates that found no
@@ -230,21 +245,24 @@ fn registered(near: &[[f32; 3]], indices: &[u32], target: &[[f32; 3]], config: &
 const SURFACE_NEIGHBOURHOOD: f32 = 1.0;
 
 /// Points in a hash grid of cubes, for one question: does any lie within a distance of a point? Exact: with
-/// cubes as wide as the largest distance asked, the point's cube and the 26 around it hold every candidate.
+/// cubes as wide as the largest distance asked, the point's cube and the 26 around it hold every candidate. The
+/// points are stored cube by cube in one array (a cube is a range of it), not in a list per cube.
 struct Occupancy {
     inverse: f32,
-    cells: VoxelMap<Vec<[f32; 3]>>,
+    cells: VoxelIds,
+    /// Cube `c`'s points are `points[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    points: Vec<[f32; 3]>,
 }
 
 impl Occupancy {
     /// The points in cubes of `cell` (m), which must be at least every distance [`Occupancy::any_within`] asks.
     fn new(points: &[[f32; 3]], cell: f32) -> Self {
         let inverse = 1.0 / cell;
-        let mut cells: VoxelMap<Vec<[f32; 3]>> = voxel_map(points.len() / 8);
-        for p in points {
-            cells.entry(voxel_key(p, inverse)).or_default().push(*p);
-        }
-        Self { inverse, cells }
+        let mut cells = VoxelIds::with_capacity(points.len() / 8);
+        let cell_of: Vec<u32> = points.iter().map(|p| cells.id_or_insert(voxel_key(p, inverse))).collect();
+        let (start, order) = counting_sort(&cell_of, cells.len());
+        Self { inverse, cells, start, points: order.iter().map(|&i| points[i as usize]).collect() }
     }
 
     /// Whether a point lies within `distance` of `p` (its own cube first: that is where one usually is).
@@ -252,7 +270,8 @@ impl Occupancy {
         let d2 = distance * distance;
         let key = voxel_key(p, self.inverse);
         let near = |cell: &[i32; 3]| {
-            self.cells.get(cell).is_some_and(|points| {
+            self.cells.get(cell).is_some_and(|c| {
+                let points = &self.points[self.start[c as usize] as usize..self.start[c as usize + 1] as usize];
                 points.iter().any(|q| (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2) <= d2)
             })
         };
@@ -265,6 +284,25 @@ impl Occupancy {
             })
         })
     }
+}
+
+/// Items grouped by their bucket (`bucket_of[i] < buckets`), keeping their order within a bucket: bucket `b`'s
+/// items are `order[start[b]..start[b + 1]]`.
+fn counting_sort(bucket_of: &[u32], buckets: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; buckets + 1];
+    for &b in bucket_of {
+        start[b as usize + 1] += 1;
+    }
+    for b in 0..buckets {
+        start[b + 1] += start[b];
+    }
+    let mut next = start.clone();
+    let mut order = vec![0u32; bucket_of.len()];
+    for (i, &b) in bucket_of.iter().enumerate() {
+        order[next[b as usize] as usize] = i as u32;
+        next[b as usize] += 1;
+    }
+    (start, order)
 }
 
 /// How far (m) around an object that found no shift the other sweep's objects are registered back: the widest
@@ -482,20 +520,14 @@ struct Object {
 /// [`MIN_OBJECT_POINTS`] points and a horizontal extent of at most `max_extent`.
 fn group(xyz: &[[f32; 3]], indices: &[u32], config: &ObjectMotionConfig) -> Vec<Object> {
     let inverse = 1.0 / config.voxel;
-    let mut voxels: VoxelMap<usize> = voxel_map((indices.len() / 4).min(1 << 16));
-    let mut members: Vec<Vec<u32>> = Vec::new();
-    let mut keys: Vec<[i32; 3]> = Vec::new();
-    for &i in indices {
-        let key = voxel_key(&xyz[i as usize], inverse);
-        let v = *voxels.entry(key).or_insert_with(|| {
-            members.push(Vec::new());
-            keys.push(key);
-            members.len() - 1
-        });
-        members[v].push(i);
-    }
+    let mut voxels = VoxelIds::with_capacity((indices.len() / 4).min(1 << 16));
+    let voxel_of: Vec<u32> =
+        indices.iter().map(|&i| voxels.id_or_insert(voxel_key(&xyz[i as usize], inverse))).collect();
+    let keys = voxels.keys();
+    // Each voxel's points, in their order: voxel `v`'s are `members[start[v]..start[v + 1]]` (of `indices`).
+    let (start, members) = counting_sort(&voxel_of, keys.len());
     // Union-find over touching voxels.
-    let mut parent: Vec<usize> = (0..members.len()).collect();
+    let mut parent: Vec<usize> = (0..keys.len()).collect();
     fn root(parent: &mut [usize], mut v: usize) -> usize {
         while parent[v] != v {
             parent[v] = parent[parent[v]];
@@ -522,7 +554,8 @@ fn group(xyz: &[[f32; 3]], indices: &[u32], config: &ObjectMotionConfig) -> Vec<
     ];
     for (v, key) in keys.iter().enumerate() {
         for d in FORWARD {
-            if let Some(&u) = voxels.get(&[key[0] + d[0], key[1] + d[1], key[2] + d[2]]) {
+            if let Some(u) = voxels.get(&[key[0] + d[0], key[1] + d[1], key[2] + d[2]]) {
+                let u = u as usize;
                 let (a, b) = (root(&mut parent, v), root(&mut parent, u));
                 if a != b {
                     parent[a.max(b)] = a.min(b);
@@ -530,16 +563,19 @@ fn group(xyz: &[[f32; 3]], indices: &[u32], config: &ObjectMotionConfig) -> Vec<
             }
         }
     }
-    let mut slot: Vec<Option<usize>> = vec![None; members.len()];
+    let mut slot: Vec<Option<usize>> = vec![None; keys.len()];
     let mut objects: Vec<Object> = Vec::new();
-    for (v, points) in members.iter().enumerate() {
+    for v in 0..keys.len() {
         let r = root(&mut parent, v);
         let o = *slot[r].get_or_insert_with(|| {
             objects.push(Object { points: Vec::new(), voxel_firsts: Vec::new() });
             objects.len() - 1
         });
-        objects[o].voxel_firsts.push(points[0]);
-        objects[o].points.extend_from_slice(points);
+        let points = members[start[v] as usize..start[v + 1] as usize].iter().map(|&m| indices[m as usize]);
+        let first = objects[o].points.len();
+        objects[o].points.extend(points);
+        let first_point = objects[o].points[first];
+        objects[o].voxel_firsts.push(first_point);
     }
     objects.retain(|o| o.points.len() >= MIN_OBJECT_POINTS && extent(xyz, &o.points) <= config.max_extent);
     objects
@@ -575,7 +611,9 @@ fn register(xyz: &[[f32; 3]], points: &[u32], other: &Surface, config: &ObjectMo
     let shifted = |shift: [f32; 2]| -> Vec<[f32; 3]> {
         sample.iter().map(|p| [p[0] + shift[0], p[1] + shift[1], p[2]]).collect()
     };
-    let mut normals: std::collections::HashMap<u32, Option<[f32; 2]>> = Default::default();
+    // Keyed by the surface point: a multiplicative hash (SipHash costs more than the lookups' other work).
+    let mut normals: std::collections::HashMap<u32, Option<[f32; 2]>, BuildHasherDefault<VoxelKeyHasher>> =
+        Default::default();
     let mut shift = [0.0f32; 2];
     let mut step = 0;
     while step < RADII.len() {
