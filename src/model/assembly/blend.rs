@@ -46,11 +46,14 @@ settings! {
 
 /// The nearer sweep's points `near` (already at the target time), each moved by `weight` (0 ≤ weight ≤ ½, the
 /// other sweep's time share) towards the weighted mean of its nearest neighbours in the other sweep (those within
-/// the radius; a point whose nearest is beyond it stays). `to_other`
+/// the radius; a point whose nearest is beyond it stays). A point marked in `placed` (one flag per point, when
+/// given: an earlier step put it where it belongs) stays too, and costs no search. `to_other`
 /// maps a moved point into the frame `other_tree` was built in, `from_other` maps the mean back: the tree is built
 /// once per sweep. A neighbour count outside 1..=[`MAX_NEIGHBORS`] is clamped into it (the settings refuse one).
+#[allow(clippy::too_many_arguments)]
 pub fn blend_towards(
     near: &[[f32; 3]],
+    placed: Option<&[bool]>,
     other_tree: &NearestNeighbors,
     other: &[[f32; 3]],
     to_other: impl Fn(&[f32; 3]) -> [f32; 3] + Sync,
@@ -65,9 +68,11 @@ pub fn blend_towards(
         3 => surface_target::<3>(other_tree, other, q, reach.radius),
         _ => surface_target::<4>(other_tree, other, q, reach.radius),
     };
+    let placed = |i: usize| placed.is_some_and(|placed| placed[i]);
     near.par_iter()
+        .enumerate()
         .with_min_len(1024)
-        .map(|p| match target(&to_other(p)) {
+        .map(|(i, p)| match (!placed(i)).then(|| target(&to_other(p))).flatten() {
             None => *p,
             Some(t) => {
                 let b = from_other(&t);
@@ -114,6 +119,7 @@ fn surface_target<const K: usize>(
 /// `other_to_near` (a registered pose) maps its points into the frame the `near` points are in.
 pub fn blend_towards_registered(
     near: &[[f32; 3]],
+    placed: Option<&[bool]>,
     other_tree: &NearestNeighbors,
     other: &[[f32; 3]],
     other_to_near: &nalgebra::Isometry3<f64>,
@@ -124,6 +130,7 @@ pub fn blend_towards_registered(
     let near_to_other = other_to_near.inverse();
     blend_towards(
         near,
+        placed,
         other_tree,
         other,
         |p| transform_point(&near_to_other, p),
@@ -152,18 +159,19 @@ mod tests {
         let tree = NearestNeighbors::new(&other);
         let near = [[0.1f32, 0.0, 0.0]];
         let reach = BlendConfig { radius: 1.2, neighbors: 2, enabled: true };
-        let out = blend_towards(&near, &tree, &other, same, same, 0.5, reach);
+        let out = blend_towards(&near, None, &tree, &other, same, same, 0.5, reach);
         // Hand computed: d² = 1.01 and 1.04, weights 1 / (d² + 0.0025).
         let (wa, wb) = (1.0 / (1.01 + 0.0025), 1.0 / (1.04 + 0.0025));
         let mean_x = (wa * 0.0 + wb * 0.3) / (wa + wb);
         assert!((out[0][0] - (0.1 + 0.5 * (mean_x - 0.1))).abs() < 1e-6, "{:?}", out[0]);
         assert!((out[0][1] - 0.5).abs() < 1e-6, "halfway to the line: {:?}", out[0]);
         // A third neighbour 9 m away is another surface, beyond the radius: it takes no part ...
-        let three = blend_towards(&near, &tree, &other, same, same, 0.5, BlendConfig { neighbors: 3, ..reach });
+        let three = blend_towards(&near, None, &tree, &other, same, same, 0.5, BlendConfig { neighbors: 3, ..reach });
         assert_eq!(three, out);
         // ... and within a 10 m radius it does, with its small weight.
         let wide = blend_towards(
             &near,
+            None,
             &tree,
             &other,
             same,
@@ -175,11 +183,12 @@ mod tests {
         let mean_y = (wa + wb + wc * 9.0) / (wa + wb + wc);
         assert!((wide[0][1] - 0.5 * mean_y).abs() < 1e-5 && wide[0][1] > 0.5 + 1e-4, "{:?}", wide[0]);
         // The gate is on the nearest neighbour: beyond the radius the point stays.
-        let gated = blend_towards(&near, &tree, &other, same, same, 0.5, BlendConfig { radius: 0.9, ..reach });
+        let gated = blend_towards(&near, None, &tree, &other, same, same, 0.5, BlendConfig { radius: 0.9, ..reach });
         assert_eq!(gated, near);
         // A sweep of one point: the slots beyond it weigh nothing.
         let lone = NearestNeighbors::new(&other[..1]);
-        let out = blend_towards(&near, &lone, &other[..1], same, same, 0.5, BlendConfig { neighbors: 4, ..reach });
+        let out =
+            blend_towards(&near, None, &lone, &other[..1], same, same, 0.5, BlendConfig { neighbors: 4, ..reach });
         assert!((out[0][0] - 0.05).abs() < 1e-6 && (out[0][1] - 0.5).abs() < 1e-6, "{:?}", out[0]);
     }
 
@@ -193,6 +202,7 @@ mod tests {
             let near = [[0.0f32, 0.0, 0.0]];
             let out = blend_towards(
                 &near,
+                None,
                 &tree,
                 &other,
                 same,
@@ -211,13 +221,17 @@ mod tests {
         let near = vec![[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]];
         let other = vec![[0.2, 0.0, 0.0], [10.0, 0.4, 0.0], [25.0, 0.0, 0.0]];
         let tree = NearestNeighbors::new(&other);
-        let out = blend_towards(&near, &tree, &other, same, same, 0.5, one(0.5));
+        let out = blend_towards(&near, None, &tree, &other, same, same, 0.5, one(0.5));
         assert_eq!(out[0], [0.1, 0.0, 0.0]);
         assert_eq!(out[1], [10.0, 0.2, 0.0]);
         // The neighbour is 5 m away: another surface, the point stays.
         assert_eq!(out[2], [20.0, 0.0, 0.0]);
         // Weight 0 is the nearer sweep itself.
-        assert_eq!(blend_towards(&near, &tree, &other, same, same, 0.0, one(0.5)), near);
+        assert_eq!(blend_towards(&near, None, &tree, &other, same, same, 0.0, one(0.5)), near);
+        // A point an earlier step placed stays; the others move as before.
+        let placed = [false, true, false];
+        let out = blend_towards(&near, Some(&placed), &tree, &other, same, same, 0.5, one(0.5));
+        assert_eq!(out, [[0.1, 0.0, 0.0], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]]);
     }
 
     #[test]
@@ -227,6 +241,7 @@ mod tests {
         let tree = NearestNeighbors::new(&other);
         let out = blend_towards(
             &[[0.0, 0.0, 0.0]],
+            None,
             &tree,
             &other,
             |p| [p[0] + 100.0, p[1], p[2]],

@@ -198,8 +198,8 @@ impl GroundPlanes {
     }
 
     /// Re-casts the ground points among `points` (in the sensor frame at t) along their rays, the directions of
-    /// `rays` (one per point: the source points in their own sensor frame). Returns how many were re-cast.
-    pub fn recast(&self, points: &mut [[f32; 3]], rays: &[[f32; 3]], config: &GroundRaysConfig) -> usize {
+    /// `rays` (one per point: the source points in their own sensor frame). Returns which were re-cast.
+    pub fn recast(&self, points: &mut [[f32; 3]], rays: &[[f32; 3]], config: &GroundRaysConfig) -> Vec<bool> {
         let band = config.band as f64;
         let incidence = config.min_incidence as f64;
         let max_shift2 = (config.max_shift as f64).powi(2);
@@ -208,13 +208,13 @@ impl GroundPlanes {
             .zip(rays.par_iter())
             .map(|(point, ray)| {
                 let p = point.map(|v| v as f64);
-                let Some(plane) = self.at(p[0], p[1]) else { return 0 };
+                let Some(plane) = self.at(p[0], p[1]) else { return false };
                 if (p[2] - plane.height(p[0], p[1])).abs() > band {
-                    return 0;
+                    return false;
                 }
                 let norm = (ray.iter().map(|&v| (v as f64).powi(2)).sum::<f64>()).sqrt();
                 if norm.is_nan() || norm <= 0.0 {
-                    return 0;
+                    return false;
                 }
                 let d = ray.map(|v| v as f64 / norm);
                 let land = |plane: &Plane| {
@@ -223,35 +223,35 @@ impl GroundPlanes {
                     let shift2: f64 = q.iter().zip(&p).map(|(a, b)| (a - b).powi(2)).sum();
                     (shift2 <= max_shift2).then_some(q)
                 };
-                let Some(first) = land(plane) else { return 0 };
-                let Some(there) = self.at(first[0], first[1]) else { return 0 };
-                let Some(q) = land(there) else { return 0 };
+                let Some(first) = land(plane) else { return false };
+                let Some(there) = self.at(first[0], first[1]) else { return false };
+                let Some(q) = land(there) else { return false };
                 *point = q.map(|v| v as f32);
-                1
+                true
             })
-            .sum()
+            .collect()
     }
 }
 
 /// The re-cast of a synthetic sweep: `points` (the nearer sweep moved to t, in the sensor frame at t), `rays`
 /// (the same sweep in its own frame, one per point), and the interval's other sweep `other` in its own frame with
-/// `other_to_t` mapping it to t: the ground is fitted to both sweeps at t (twice the rings of one). Returns how
-/// many points were re-cast.
+/// `other_to_t` mapping it to t: the ground is fitted to both sweeps at t (twice the rings of one). Returns which
+/// points were re-cast.
 pub fn recast_ground(
     points: &mut [[f32; 3]],
     rays: &[[f32; 3]],
     other: &[[f32; 3]],
     other_to_t: &nalgebra::Isometry3<f64>,
     config: &GroundRaysConfig,
-) -> usize {
+) -> Vec<bool> {
     use crate::model::ego::transform_point;
     let other_at_t: Vec<[f32; 3]> = other.par_iter().map(|p| transform_point(other_to_t, p)).collect();
     GroundPlanes::fit_parts(&[points, &other_at_t], config).recast(points, rays, config)
 }
 
 /// The ground of a sparse sweep at t: each point of `rays` (the nearer sweep in its own frame) that lies on the
-/// ground that sweep shows keeps its own position in `points` (the sensor frame at t, one per ray). Returns how
-/// many did.
+/// ground that sweep shows keeps its own position in `points` (the sensor frame at t, one per ray). Returns which
+/// did.
 ///
 /// With rings 1° or more apart the ground at t is known only on the rings the interval's sweeps drew, and the
 /// sensor at t draws its own between them: the landing cell of a re-cast ray mostly holds no plane, and one fitted
@@ -260,7 +260,7 @@ pub fn recast_ground(
 /// its motion: that range is the best the sweep knows, and no pose error can move it. The ground is the sweep's
 /// own, fitted in its own frame as [`GroundPlanes::fit`] does; a wall's lowest ring, alone at its height in its
 /// cells, passes for ground there and keeps its range too.
-pub fn keep_own_ground(points: &mut [[f32; 3]], rays: &[[f32; 3]], config: &GroundRaysConfig) -> usize {
+pub fn keep_own_ground(points: &mut [[f32; 3]], rays: &[[f32; 3]], config: &GroundRaysConfig) -> Vec<bool> {
     let own = GroundPlanes::fit(rays, config);
     let band = config.band as f64;
     points
@@ -271,12 +271,12 @@ pub fn keep_own_ground(points: &mut [[f32; 3]], rays: &[[f32; 3]], config: &Grou
             match own.at(x, y) {
                 Some(plane) if (z - plane.height(x, y)).abs() <= band => {
                     *point = *ray;
-                    1
+                    true
                 }
-                _ => 0,
+                _ => false,
             }
         })
-        .sum()
+        .collect()
 }
 
 /// The sweep's overall ground slope (a, b): a plane fitted to the candidates of all cells, refitted four times to
@@ -358,7 +358,10 @@ mod tests {
         let other_to_t = nalgebra::Isometry3::translation(0.3, 0.0, 0.0);
         let mut points = moved.clone();
         let recast = recast_ground(&mut points, &source, &source, &other_to_t, &config);
-        assert!(recast > source.len() * 9 / 10, "{recast} of {}", source.len());
+        let count = recast.iter().filter(|&&r| r).count();
+        assert!(count > source.len() * 9 / 10, "{count} of {}", source.len());
+        // What it reports re-cast is exactly what moved.
+        assert!(recast.iter().zip(&points).zip(&moved).all(|((&r, p), m)| r == (p != m)));
         // The rings the sensor draws at t are where it drew them before, in its own frame.
         let worst = points
             .iter()
@@ -398,7 +401,7 @@ mod tests {
         let planes = GroundPlanes::fit(&wall, &config);
         assert!(planes.is_empty());
         let mut points = wall.clone();
-        assert_eq!(planes.recast(&mut points, &wall, &config), 0);
+        assert!(planes.recast(&mut points, &wall, &config).iter().all(|&r| !r));
         assert_eq!(points, wall);
     }
 

@@ -6,9 +6,9 @@
 //!    far apart ([`ring_gap`]) but within reach of a ray between two of them, every ray, onto the interval's two
 //!    sweeps at t (a ray whose rendered point lies far from its moved one keeps the moved point); with
 //!    `render.min_range` 0, every ray of every sweep, dropping those that meet nothing;
-//! 2. [`blend`] — each point moved towards the other sweep's surface by that sweep's share of the time;
-//! 3. [`ground_rays`] — the ground points re-cast along their rays onto the ground the two sweeps show at t; on a
+//! 2. [`ground_rays`] — the ground points re-cast along their rays onto the ground the two sweeps show at t; on a
 //!    sweep whose rings lie far apart, kept at their own ranges;
+//! 3. [`blend`] — every other point moved towards the other sweep's surface by that sweep's share of the time;
 //! 4. the points a later stage placed (the moving objects, computed beside steps 2–3);
 //! 5. [`output`] — the real sweep's layout, fields and per-point times, with the geometric fields (range, beam
 //!    via [`beams`]) recomputed;
@@ -163,30 +163,35 @@ impl Assembler {
         });
         let subset: Option<Vec<[f32; 3]>> = kept.as_ref().map(|kept| kept.iter().map(|&i| nearer.xyz[i]).collect());
         let rays = subset.as_deref().unwrap_or(&nearer.xyz);
-        // The blend and the ground, and beside them whatever `placed` computes (it reads only the raw sweeps):
-        // the sequential parts of each overlap the other's parallel ones.
-        let (mut xyz, placed) = rayon::join(
+        // The ground and the blend, and beside them whatever `placed` computes (it reads only the raw sweeps):
+        // the sequential parts of each overlap the other's parallel ones. The ground comes first: a point it puts
+        // on its ray takes no part in the blend (its planes are fitted to both sweeps at t, the two measurements
+        // the blend would average).
+        let (xyz, placed) = rayon::join(
             || {
-                let mut xyz = match &other {
-                    Some(OtherSweep { points, tree: Some(tree), to_sensor, weight }) if self.blends(*weight) => {
-                        Stage::Blend
-                            .time(|| blend::blend_towards_registered(&xyz, tree, points, to_sensor, *weight, *blend))
-                    }
-                    _ => xyz,
-                };
-                if ground_rays.enabled {
+                let mut xyz = xyz;
+                let on_ground = ground_rays.enabled.then(|| {
                     Stage::Ground.time(|| match (rings, &other) {
                         (Rings::Sparse { .. }, _) => ground_rays::keep_own_ground(&mut xyz, rays, ground_rays),
                         (Rings::Dense, Some(o)) => {
                             ground_rays::recast_ground(&mut xyz, rays, o.points, &o.to_sensor, ground_rays)
                         }
-                        (Rings::Dense, None) => 0,
-                    });
+                        (Rings::Dense, None) => vec![false; xyz.len()],
+                    })
+                });
+                match &other {
+                    Some(OtherSweep { points, tree: Some(tree), to_sensor, weight }) if self.blends(*weight) => {
+                        Stage::Blend.time(|| {
+                            let placed = on_ground.as_deref();
+                            blend::blend_towards_registered(&xyz, placed, tree, points, to_sensor, *weight, *blend)
+                        })
+                    }
+                    _ => xyz,
                 }
-                xyz
             },
             placed,
         );
+        let mut xyz = xyz;
         for (i, p) in placed {
             let slot = match &kept {
                 None => Some(i as usize),
