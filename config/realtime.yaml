@@ -13,11 +13,11 @@
     queue_depth: 4
     ego_motion:
       icp:
-        voxel: 1.5                # m, coarser than the default: cheaper, the same replay scores
+        voxel: 1.5                # m, coarser than the default: cheaper, no lower replay scores
     residual:
       predict_voxel: 0.6          # m, one network evaluation per voxel at full resolution
       moving_points:
-        voxel: 0.9                # m, coarser than the default: cheaper, the same replay scores
+        voxel: 0.9                # m, coarser than the default: cheaper, no lower replay scores
       fit:
         iterations: 3             # Adam steps per window
         lr: 0.003

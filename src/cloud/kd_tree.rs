@@ -253,28 +253,6 @@ impl KdTree {
         });
     }
 
-    #[doc(hidden)]
-    pub fn tmp_leaf_of(&self, query: &[f32; 3]) -> u32 {
-        let mut node = 0u32;
-        loop {
-            let n = self.nodes[node as usize];
-            if n.axis == LEAF_AXIS {
-                return n.a;
-            }
-            node = if query[n.axis as usize] - n.split < 0.0 { n.a } else { n.b };
-        }
-    }
-
-    #[doc(hidden)]
-    pub fn tmp_visits(&self, query: &[f32; 3], r2: f32) -> u32 {
-        let mut c = 0;
-        self.search(query, |_, _| {
-            c += 1;
-            r2
-        });
-        c
-    }
-
     /// Visits the leaves in search order: `visit` gets each leaf's block and point count and returns the
     /// squared radius that still matters; a subtree beyond it is skipped.
     fn search(&self, query: &[f32; 3], mut visit: impl FnMut(usize, usize) -> f32) {

@@ -1,11 +1,11 @@
 //! Voxels numbered in the order they first appear: the table every voxel pass over a sweep builds (ICP's
-//! downsampling, the moving-point test's voxels, the object grouping, the occupancy grid).
+//! downsampling, the moving-point test's voxels and the shared flow's, the object grouping, the occupancy grid).
 //!
 //! An open-addressing table of `u32` numbers, probed linearly, at most half full; the keys themselves sit in one
 //! array in number order, which is also what the passes want back. A key's slot is the top bits of a
 //! multiplicative hash of its three coordinates (each multiplied by its own odd constant): one probe per point
-//! in the usual case, with no hasher state and no per-entry allocation, where a `HashMap` entry costs about
-//! twice as much on a 100k-point sweep.
+//! in the usual case, no hasher state and no per-entry allocation, which is cheaper than a `HashMap` entry on a
+//! sweep's 100k points (docs/performance.md).
 
 /// Marks a free slot.
 const FREE: u32 = u32::MAX;

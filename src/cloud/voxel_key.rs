@@ -1,11 +1,11 @@
-//! Integer voxel keys, and a multiplicative hash for small integer keys (SipHash's DoS resistance buys nothing
-//! for keys of our own sweeps and costs more than the lookups' other work).
+//! Integer voxel keys, and a multiplicative hash for small integer keys of a `HashMap` (SipHash's DoS resistance
+//! buys nothing for keys of our own sweeps and costs more than the lookups' other work; the object registration's
+//! cache of normals uses it).
 //!
 //! A key is on the hot path of every voxel pass over a 100k-point sweep (ICP's downsampling, the shared flow,
 //! the moving-point test, the object grouping; numbered by [`super::voxel_ids::VoxelIds`]), so it costs one
 //! multiply per coordinate and no call: the floor is an integer conversion (without SSE4.1, `f32::floor` is a
-//! call into libm). The hash is one round per word (a `[i32; 3]` is its length and three words, not twenty
-//! byte rounds).
+//! call into libm). The hash is one round per word.
 
 use std::hash::Hasher;
 

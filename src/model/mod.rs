@@ -2,8 +2,8 @@
 //!
 //! A synthetic sweep is made in a fixed order, a folder per stage: [`ego`] (the window's poses), [`dynamic`]
 //! (what moved: the moving points, the objects that moved as wholes), [`residual`] (the learned flow on what is
-//! left: NeuroGauss4D-PCI and NeuralPCI), [`assembly`] (the sweep at t along the sensor's rays, blended, the
-//! ground re-cast, its fields). The models compose them: copy-nearest ([`NearestSweep`]) uses none; rigid
+//! left: NeuroGauss4D-PCI and NeuralPCI), [`assembly`] (the sweep at t along the sensor's rays, the ground
+//! re-cast, the rest blended, its fields). The models compose them: copy-nearest ([`NearestSweep`]) uses none; rigid
 //! ([`RigidEgoMotion`]) is ego-motion and the assembly; the learned models ([`LearnedModel`]) all four. Every
 //! model sits behind [`SceneModel`], so the node, the bag tool, `eval` and `bench` treat them alike; models take
 //! `Cloud`s and return `Cloud`s and know nothing of ROS. Their settings are one block per stage

@@ -1,6 +1,6 @@
 //! Rigid ego-motion: the window registered ([`EgoMotion`]), the sensor pose interpolated on SE(3) at the requested
 //! time, the nearer real sweep moved by the motion between its pose and that one, and the sweep assembled
-//! ([`Assembler`]: the far field rendered, blended towards the interval's other sweep, the ground re-cast).
+//! ([`Assembler`]: the far field rendered, the ground re-cast, the rest blended towards the interval's other sweep).
 //!
 //! Exact for a static world seen by a moving sensor; what moves on its own stays where the nearer sweep saw it,
 //! but for the blend, which moves it part of the way towards where the other sweep saw it.

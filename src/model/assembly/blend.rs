@@ -1,5 +1,6 @@
-//! Blending two real sweeps that were moved to the same time into one: every point of the nearer sweep moves
-//! towards the other sweep's surface near it, by the other sweep's share of the time between them.
+//! Blending two real sweeps that were moved to the same time into one: every point of the nearer sweep that no
+//! earlier step placed (the ground re-cast) moves towards the other sweep's surface near it, by the other sweep's
+//! share of the time between them.
 //!
 //! At the midpoint of a static scene this averages two measurements of the same surface (the sensor's range
 //! noise drops by √2, so the blend is closer to a third sweep than either real one is); on a surface that moved
@@ -34,8 +35,8 @@ settings! {
     /// The blend towards the interval's other sweep.
     #[derive(Copy)]
     pub struct BlendConfig {
-        /// Move each point towards the other sweep's surface by that sweep's time share (off: the nearer sweep
-        /// alone, the papers' assembly).
+        /// Move each point (but the re-cast ground) towards the other sweep's surface by that sweep's time share
+        /// (off: the nearer sweep alone, the papers' assembly).
         pub enabled: bool = true => switch(),
         /// Largest distance to a neighbour of the other sweep that is still the same surface.
         pub radius: f32 = 2.0 => above(0.0, 1000.0).unit("m"),
@@ -68,6 +69,7 @@ pub fn blend_towards(
         3 => surface_target::<3>(other_tree, other, q, reach.radius),
         _ => surface_target::<4>(other_tree, other, q, reach.radius),
     };
+    assert!(placed.is_none_or(|placed| placed.len() == near.len()), "one placed flag per point");
     let placed = |i: usize| placed.is_some_and(|placed| placed[i]);
     near.par_iter()
         .enumerate()
@@ -228,7 +230,7 @@ mod tests {
         assert_eq!(out[2], [20.0, 0.0, 0.0]);
         // Weight 0 is the nearer sweep itself.
         assert_eq!(blend_towards(&near, None, &tree, &other, same, same, 0.0, one(0.5)), near);
-        // A point an earlier step placed stays; the others move as before.
+        // A point an earlier step placed stays; the others move as they do without the flags.
         let placed = [false, true, false];
         let out = blend_towards(&near, Some(&placed), &tree, &other, same, same, 0.5, one(0.5));
         assert_eq!(out, [[0.1, 0.0, 0.0], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]]);

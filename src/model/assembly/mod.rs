@@ -172,13 +172,14 @@ impl Assembler {
                 let mut xyz = xyz;
                 let on_ground = ground_rays.enabled.then(|| {
                     Stage::Ground.time(|| match (rings, &other) {
-                        (Rings::Sparse { .. }, _) => ground_rays::keep_own_ground(&mut xyz, rays, ground_rays),
+                        (Rings::Sparse { .. }, _) => Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays)),
                         (Rings::Dense, Some(o)) => {
-                            ground_rays::recast_ground(&mut xyz, rays, o.points, &o.to_sensor, ground_rays)
+                            Some(ground_rays::recast_ground(&mut xyz, rays, o.points, &o.to_sensor, ground_rays))
                         }
-                        (Rings::Dense, None) => vec![false; xyz.len()],
+                        (Rings::Dense, None) => None,
                     })
                 });
+                let on_ground = on_ground.flatten();
                 match &other {
                     Some(OtherSweep { points, tree: Some(tree), to_sensor, weight }) if self.blends(*weight) => {
                         Stage::Blend.time(|| {
@@ -364,6 +365,41 @@ mod tests {
         let out = Assembler::new(off).assemble(&nearer, moved.clone(), None, nothing, Time::from_nanos(50_000_000));
         assert_eq!(out.xyz, moved);
         assert_eq!(out.stamp, Time::from_nanos(50_000_000));
+    }
+
+    #[test]
+    fn the_ground_is_re_cast_first_and_only_the_rest_is_blended() {
+        // Dense rings (0.3° apart) over flat ground and a wall 15 m ahead; the other sweep is the same scene drawn
+        // from 0.3 m further along x, so its samples lie between the nearer sweep's.
+        let config =
+            AssemblyConfig { render: RenderConfig { enabled: false, ..Default::default() }, ..Default::default() };
+        let nearer = Cloud::from_xyz("lidar", Time::from_nanos(0), rings_sweep(0.0, 64, 0.3));
+        let other_points = rings_sweep(0.3, 64, 0.3);
+        let tree = NearestNeighbors::new(&other_points);
+        let other = OtherSweep {
+            points: &other_points,
+            tree: Some(&tree),
+            to_sensor: Isometry3::translation(0.3, 0.0, 0.0),
+            weight: 0.5,
+        };
+        let out = Assembler::new(config).assemble(&nearer, nearer.xyz.clone(), Some(other), nothing, nearer.stamp);
+        let (mut ground, mut wall_moved) = (0, 0);
+        for (p, q) in nearer.xyz.iter().zip(&out.xyz) {
+            if p[2] < -1.79 && p[0].hypot(p[1]) < 10.0 && p[1].abs() < 0.7 * p[0] {
+                // Steep enough to be re-cast, inside the sweep's edges: on its own ray where that meets the
+                // ground, and not blended off the ray (the other sweep's ground samples lie centimetres beside it).
+                ground += 1;
+                let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+                let off_ray = [p[1] * q[2] - p[2] * q[1], p[2] * q[0] - p[0] * q[2], p[0] * q[1] - p[1] * q[0]];
+                let off_ray = off_ray.iter().map(|v| v * v).sum::<f32>().sqrt() / r;
+                assert!(off_ray < 1e-4 && (q[2] + 1.8).abs() < 0.01, "{p:?} → {q:?}: {off_ray} m off its ray");
+            } else if (p[0] - 15.0).abs() < 1e-3 && p[2] > -1.0 {
+                // The wall is blended towards the other sweep's samples of it, and stays on it.
+                assert!((q[0] - 15.0).abs() < 1e-3, "{p:?} → {q:?}");
+                wall_moved += usize::from((0..3).any(|k| (p[k] - q[k]).abs() > 1e-3));
+            }
+        }
+        assert!(ground > 1000 && wall_moved > 100, "{ground} ground points, {wall_moved} wall points moved");
     }
 
     #[test]

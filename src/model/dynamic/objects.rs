@@ -246,7 +246,7 @@ const SURFACE_NEIGHBOURHOOD: f32 = 1.0;
 
 /// Points in a hash grid of cubes, for one question: does any lie within a distance of a point? Exact: with
 /// cubes as wide as the largest distance asked, the point's cube and the 26 around it hold every candidate. The
-/// points are stored cube by cube in one array (a cube is a range of it), not in a list per cube.
+/// points are stored cube by cube in one array (a cube is a range of it).
 struct Occupancy {
     inverse: f32,
     cells: VoxelIds,
