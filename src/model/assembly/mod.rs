@@ -167,7 +167,7 @@ impl Assembler {
         // the sequential parts of each overlap the other's parallel ones. The ground comes first: a point it puts
         // on its ray takes no part in the blend (its planes are fitted to both sweeps at t, the two measurements
         // the blend would average).
-        let (xyz, placed) = rayon::join(
+        let (mut xyz, placed) = rayon::join(
             || {
                 let mut xyz = xyz;
                 let on_ground = ground_rays.enabled.then(|| {
@@ -192,7 +192,6 @@ impl Assembler {
             },
             placed,
         );
-        let mut xyz = xyz;
         for (i, p) in placed {
             let slot = match &kept {
                 None => Some(i as usize),

@@ -571,11 +571,9 @@ fn group(xyz: &[[f32; 3]], indices: &[u32], config: &ObjectMotionConfig) -> Vec<
             objects.push(Object { points: Vec::new(), voxel_firsts: Vec::new() });
             objects.len() - 1
         });
-        let points = members[start[v] as usize..start[v + 1] as usize].iter().map(|&m| indices[m as usize]);
-        let first = objects[o].points.len();
-        objects[o].points.extend(points);
-        let first_point = objects[o].points[first];
-        objects[o].voxel_firsts.push(first_point);
+        let members = &members[start[v] as usize..start[v + 1] as usize];
+        objects[o].voxel_firsts.push(indices[members[0] as usize]);
+        objects[o].points.extend(members.iter().map(|&m| indices[m as usize]));
     }
     objects.retain(|o| o.points.len() >= MIN_OBJECT_POINTS && extent(xyz, &o.points) <= config.max_extent);
     objects
