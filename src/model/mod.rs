@@ -168,7 +168,7 @@ impl WindowTimes {
     /// recordings (copying it scores a lower CD than copying the later one).
     ///
     /// After the newest sweep the nearer one is the newest and the other the one before it, with weight 0:
-    /// nothing later to blend towards (the older sweep still gives the ground at t).
+    /// nothing later to blend towards (the older sweep is still part of the scene a sparse sweep is drawn onto).
     pub fn nearer_end(&self, stamp: Time) -> (usize, usize, f64) {
         let (a, s) = self.bracket(stamp);
         if s > 1.0 {

@@ -1,5 +1,5 @@
 //! Ground rays: the ground points of a synthetic sweep re-cast along the sensor's own rays onto the ground at t
-//! (where the rings lie far apart, kept at their own ranges: [`keep_own_ground`]).
+//! (where the rings lie far apart, or in a forecast, kept at their own ranges: [`keep_own_ground`]).
 //!
 //! A spinning LiDAR draws its ground rings at fixed distances from itself: ring radius is set by the beam's
 //! elevation and the sensor's height. Moving a real sweep rigidly to the pose at t moves its rings with it, half

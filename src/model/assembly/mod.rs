@@ -7,7 +7,7 @@
 //!    sweeps at t (a ray whose rendered point lies far from its moved one keeps the moved point); with
 //!    `render.min_range` 0, every ray of every sweep, dropping those that meet nothing;
 //! 2. [`ground_rays`] — the ground points re-cast along their rays onto the ground the two sweeps show at t; on a
-//!    sweep whose rings lie far apart, kept at their own ranges;
+//!    sweep whose rings lie far apart, and in a forecast (nothing later to blend towards), kept at their own ranges;
 //! 3. [`blend`] — every other point moved towards the other sweep's surface by that sweep's share of the time;
 //! 4. the points a later stage placed (the moving objects, computed beside steps 2–3);
 //! 5. [`output`] — the real sweep's layout, fields and per-point times, with the geometric fields (range, beam
@@ -173,6 +173,12 @@ impl Assembler {
                 let on_ground = ground_rays.enabled.then(|| {
                     Stage::Ground.time(|| match (rings, &other) {
                         (Rings::Sparse { .. }, _) => Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays)),
+                        // Nothing later to blend towards (a forecast): the planes at t would come from the sweep
+                        // before, moved twice as far, and on level ground the sensor draws its rings where it drew
+                        // them; the sweep keeps its own ground, as a sparse one does (docs/design.md, "Forecast").
+                        (Rings::Dense, Some(o)) if o.weight == 0.0 => {
+                            Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays))
+                        }
                         (Rings::Dense, Some(o)) => {
                             Some(ground_rays::recast_ground(&mut xyz, rays, o.points, &o.to_sensor, ground_rays))
                         }
@@ -349,6 +355,48 @@ mod tests {
             }
         }
         assert!(on_wall > nearer.len() / 3, "{on_wall} on the upper wall rings");
+    }
+
+    #[test]
+    fn a_forecast_keeps_a_dense_sweeps_own_ground_and_an_interpolation_re_casts_it() {
+        // 32 rings 0.5° apart from −15° (dense), the sensor 1 m further on at t and its pose 5 cm and 0.3° off.
+        // Forecast (the other sweep, the one before, has weight 0): every ground point keeps the range of its own
+        // ray. Interpolated (weight ½): the ground is re-cast onto the planes both sweeps show at t instead.
+        let config = AssemblyConfig {
+            blend: BlendConfig { enabled: false, ..Default::default() },
+            render: RenderConfig { enabled: false, ..Default::default() },
+            ..Default::default()
+        };
+        let nearer = Cloud::from_xyz("lidar", Time::from_nanos(100_000_000), rings_sweep(0.0, 32, 0.5));
+        let assembler = Assembler::new(config);
+        assert_eq!(assembler.rings_of(&nearer), Rings::Dense);
+        let off_pose = Isometry3::new(nalgebra::Vector3::new(-1.05, 0.0, 0.0), nalgebra::Vector3::new(0.005, 0.0, 0.0));
+        let moved: Vec<[f32; 3]> = nearer.xyz.iter().map(|p| transform_point(&off_pose, p)).collect();
+        let other_points = rings_sweep(-1.0, 32, 0.5);
+        let other = |weight| OtherSweep {
+            points: &other_points,
+            tree: None,
+            to_sensor: Isometry3::translation(-2.0, 0.0, 0.0),
+            weight,
+        };
+        let on_ground = |p: &[f32; 3]| (p[2] + 1.8).abs() < 1e-3;
+        let ground = nearer.xyz.iter().filter(|p| on_ground(p)).count();
+        assert!(ground > nearer.len() / 3, "{ground} of {} on the ground", nearer.len());
+        let stamp = Time::from_nanos(200_000_000);
+        let ahead = assembler.assemble(&nearer, moved.clone(), Some(other(0.0)), nothing, stamp);
+        let between = assembler.assemble(&nearer, moved.clone(), Some(other(0.5)), nothing, stamp);
+        let (mut kept, mut re_cast) = (0, 0);
+        for (i, ray) in nearer.xyz.iter().enumerate() {
+            if on_ground(ray) {
+                kept += usize::from(ahead.xyz[i] == *ray);
+                re_cast += usize::from(between.xyz[i] != *ray && between.xyz[i] != moved[i]);
+            } else if ray[2] > 0.0 {
+                assert_eq!(ahead.xyz[i], moved[i], "a wall point above the sensor keeps its moved position");
+            }
+        }
+        eprintln!("{ground} on the ground: {kept} kept ahead, {re_cast} re-cast between");
+        assert!(kept >= ground * 19 / 20, "ahead, {kept} kept of {ground} on the ground");
+        assert!(re_cast > ground / 2, "interpolated, {re_cast} of {ground} ground points re-cast");
     }
 
     #[test]
