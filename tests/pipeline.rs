@@ -417,3 +417,49 @@ fn a_forecast_horizon_beyond_the_models_reach_is_cut_to_it() {
     assert!(!engine.has_pending());
     assert_eq!(engine.stats().fits_failed, 0);
 }
+
+/// Forecast with the sensor's poses from `/tf`: where the recorded poses reach the forecast stamp (one at it, or
+/// two around it, interpolated) the sensor at t is where they put it; where they stop before it the window's
+/// motion is continued (a `/tf` lookup does not extrapolate). Rigid ego-motion with every assembly step off, so a
+/// forecast sweep is the newest sweep moved by exactly that motion.
+#[test]
+fn a_forecast_moves_the_sensor_as_tf_says_where_tf_reaches_the_stamp() {
+    let mut c = config(Schedule::Trigger, Interval::Forecast, false, false);
+    c.model.kind = ModelKind::Rigid;
+    let assembly = &mut c.model.settings.assembly;
+    (assembly.render.enabled, assembly.ground_rays.enabled, assembly.blend.enabled) = (false, false, false);
+    let at = |ms: i64| Time::from_nanos(ms * 1_000_000);
+    let x_at = |x: f64| nalgebra::Isometry3::translation(x, 0.0, 0.0);
+    let scene: Vec<[f32; 3]> = (0..20).map(|i| [5.0 + i as f32, (i % 4) as f32, 0.5]).collect();
+    // The sensor moves 0.1 m along x per 100 ms sweep; the forecast at 350 ms continues that to x = 0.35.
+    let forecast_x = |poses: &[(i64, f64)]| -> f32 {
+        let mut engine = Upsampler::new(c.clone());
+        for i in 0..4 {
+            engine.accept_pose(at(i * PERIOD_MS), x_at(0.1 * i as f64));
+        }
+        for &(ms, x) in poses {
+            engine.accept_pose(at(ms), x_at(x));
+        }
+        for i in 0..4 {
+            assert!(engine.push_sweep(Cloud::from_xyz("lidar", at(i * PERIOD_MS), scene.clone())).unwrap().is_empty());
+        }
+        engine.accept_trigger(at(350));
+        let out = engine.run_pending().unwrap();
+        assert_eq!(stamps_ms(&out, OutputKind::Synthetic), vec![350]);
+        let with_poses = engine.stats().forecasts_with_poses;
+        assert_eq!(with_poses, u64::from(poses.iter().any(|&(ms, _)| ms >= 350)), "{poses:?}");
+        // Every point is shifted by the newest sweep's pose minus the pose at t.
+        let shifts: Vec<f32> = out[0].cloud.xyz.iter().zip(&scene).map(|(p, s)| p[0] - s[0]).collect();
+        assert!(shifts.iter().all(|d| (d - shifts[0]).abs() < 1e-5), "{shifts:?}");
+        0.3 - shifts[0]
+    };
+    let close = |a: f32, b: f32| (a - b).abs() < 1e-5;
+    let continued = forecast_x(&[]);
+    assert!(close(continued, 0.35), "the last interval continued: {continued}");
+    let given = forecast_x(&[(350, 0.6)]);
+    assert!(close(given, 0.6), "the pose at the stamp: {given}");
+    let between = forecast_x(&[(340, 0.5), (360, 0.7)]);
+    assert!(close(between, 0.6), "interpolated between the poses around it: {between}");
+    let short = forecast_x(&[(340, 0.5)]);
+    assert!(close(short, 0.35), "a pose before the stamp only: not extrapolated, {short}");
+}

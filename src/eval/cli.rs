@@ -50,6 +50,10 @@ pub struct EvalArgs {
     /// Replay, forecast: register the sweeps even where the bag's `/tf` gives the sensor's pose.
     #[arg(long)]
     pub ignore_tf: bool,
+    /// Forecast: give the engine the bag's `/tf` pose at each forecast stamp too, as a node with an odometry
+    /// faster than the LiDAR has it (the sensor's motion to the stamp known, the scene's forecast).
+    #[arg(long, conflicts_with = "ignore_tf")]
+    pub tf_at_stamp: bool,
     /// Paper: leave out the first K windows.
     #[arg(long)]
     pub skip_windows: Option<usize>,
@@ -80,6 +84,7 @@ impl EvalArgs {
             ("--intervals", self.intervals.is_some()),
             ("--save-sweeps", self.save_sweeps.is_some()),
             ("--ignore-tf", self.ignore_tf),
+            ("--tf-at-stamp", self.tf_at_stamp),
         ];
         let paper_only = [
             ("--dhb", self.dhb.is_some()),
@@ -89,7 +94,8 @@ impl EvalArgs {
             ("--seed", self.seed.is_some()),
         ];
         let foreign: Vec<(&'static str, bool)> = match self.protocol.as_str() {
-            "replay" | "forecast" => paper_only.to_vec(),
+            "forecast" => paper_only.to_vec(),
+            "replay" => paper_only.iter().chain(&replay_and_forecast[4..]).copied().collect(),
             "odometry" => paper_only
                 .iter()
                 .chain(&replay_and_forecast[1..])
@@ -173,7 +179,8 @@ pub fn run_eval_command(args: &EvalArgs) -> anyhow::Result<()> {
     if args.protocol == "replay" || args.protocol == "forecast" {
         let (sequence, poses) = bag_and_poses(args)?;
         if args.protocol == "forecast" {
-            let options = ForecastOptions { factor: args.factor.unwrap_or(2), intervals: args.intervals };
+            let (factor, intervals, tf_at_stamp) = (args.factor.unwrap_or(2), args.intervals, args.tf_at_stamp);
+            let options = ForecastOptions { factor, intervals, tf_at_stamp };
             let bar = progress_bar(&format!("forecast {}", engine.model.kind.name()));
             let advance = |done: usize, total: usize| {
                 bar.set_length(total as u64);

@@ -24,6 +24,9 @@ pub struct ForecastOptions {
     pub factor: usize,
     /// Score only the first N forecast sweeps.
     pub intervals: Option<usize>,
+    /// Give the engines the recording's `/tf` pose at each forecast stamp too (an odometry faster than the
+    /// LiDAR: the sensor's motion to t is known, the scene's is forecast).
+    pub tf_at_stamp: bool,
 }
 
 /// The scores of one forecast sweep.
@@ -87,6 +90,10 @@ pub struct ForecastReport {
     pub size_ratio_mean: f64,
     /// Input sweeps that came with a `/tf` pose.
     pub input_poses: usize,
+    /// Whether the `/tf` pose at each forecast stamp was given too ([`ForecastOptions::tf_at_stamp`]) ...
+    pub tf_at_stamp: bool,
+    /// ... and the forecasts whose sensor pose came from it.
+    pub forecasts_with_poses: u64,
     pub per_interval: Vec<ForecastScore>,
 }
 
@@ -173,6 +180,10 @@ pub fn forecast(
         let mut answers = Vec::new();
         for engine in [&mut model, &mut ego] {
             for &j in &wanted {
+                let at_stamp = crate::bag::pose_near(poses, frames[j].stamp).filter(|_| options.tf_at_stamp);
+                if let Some((t, pose)) = at_stamp {
+                    engine.accept_pose(t, pose);
+                }
                 engine.accept_trigger(frames[j].stamp);
             }
             // A prediction that fails leaves its sweeps without a forecast (counted as unmatched).
@@ -222,7 +233,9 @@ pub fn forecast(
         per_interval.push(score([j, last], truth.stamp.as_nanos(), horizon_s, [s, l, e], pred.len(), truth.len()));
     }
     anyhow::ensure!(!per_interval.is_empty(), "{}: no withheld sweep was forecast", sequence.name);
-    Ok(summarise(sequence, k, name, unmatched, per_interval, &fit_ms, &predict_ms, posed))
+    let mut report = summarise(sequence, k, name, unmatched, per_interval, &fit_ms, &predict_ms, posed);
+    (report.tf_at_stamp, report.forecasts_with_poses) = (options.tf_at_stamp, model.stats().forecasts_with_poses);
+    Ok(report)
 }
 
 /// The synthetic sweeps among `outputs`.
@@ -305,6 +318,8 @@ fn summarise(
         predict_ms_median: median(predict_ms),
         size_ratio_mean: mean(|s| s.points as f64 / s.truth_points as f64),
         input_poses,
+        tf_at_stamp: false,
+        forecasts_with_poses: 0,
         per_interval,
     }
 }

@@ -148,7 +148,7 @@ impl<N: FlowNetwork> LearnedModel<N> {
     /// the frames around it; the identity without ego-motion).
     fn to_sensor_at(&self, stamp: Time) -> Result<Isometry3<f64>, ModelError> {
         let fitted = self.fitted.as_ref().ok_or(ModelError::NotFitted)?;
-        Ok(fitted.times.pose_at(&fitted.poses, stamp).inverse())
+        Ok(self.ego.pose_at(&fitted.times, &fitted.poses, stamp).inverse())
     }
 
     /// Points of the common frame seen from the sensor at `stamp`.
@@ -364,6 +364,10 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
 
     fn set_window_poses(&mut self, poses: Option<[Isometry3<f64>; WINDOW_LEN]>) {
         self.ego.set_given(poses);
+    }
+
+    fn set_motion_ahead(&mut self, ahead: Option<super::MotionAhead>) {
+        self.ego.set_ahead(ahead);
     }
 }
 

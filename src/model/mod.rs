@@ -96,6 +96,19 @@ pub trait SceneModel: Send {
     /// The sensor's pose in a fixed frame (from `/tf`) at each sweep of the next window to be fitted, or `None`:
     /// models that compensate ego-motion use them instead of registering the sweeps. Others ignore them.
     fn set_window_poses(&mut self, _poses: Option<[nalgebra::Isometry3<f64>; WINDOW_LEN]>) {}
+
+    /// The sensor's motion from the fitted window's newest sweep to a stamp after it, where `/tf` knows it (or
+    /// `None`): a forecast at that stamp puts the sensor there instead of continuing the last interval's motion.
+    /// Models without ego-motion ignore it.
+    fn set_motion_ahead(&mut self, _ahead: Option<MotionAhead>) {}
+}
+
+/// The sensor's motion from the newest sweep of a window to a later stamp ([`SceneModel::set_motion_ahead`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionAhead {
+    pub stamp: Time,
+    /// The sensor's pose at `stamp` in the newest sweep's sensor frame.
+    pub from_newest: nalgebra::Isometry3<f64>,
 }
 
 /// Checks the shape of a window: four non-empty sweeps, strictly increasing stamps.

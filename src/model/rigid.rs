@@ -13,7 +13,7 @@ use nalgebra::Isometry3;
 use super::assembly::{Assembler, OtherSweep, Placed};
 use super::ego::{transform_point, EgoMotion};
 use super::stages::Stage;
-use super::{check_window, FitReport, ModelError, ModelSettings, SceneModel, WindowTimes, WINDOW_LEN};
+use super::{check_window, FitReport, ModelError, ModelSettings, MotionAhead, SceneModel, WindowTimes, WINDOW_LEN};
 use crate::cloud::{Cloud, NearestNeighbors, Time};
 
 struct Fitted {
@@ -60,7 +60,7 @@ impl SceneModel for RigidEgoMotion {
     fn predict(&mut self, stamp: Time) -> Result<Cloud, ModelError> {
         let Fitted { sweeps, times, poses, trees } = self.fitted.as_mut().ok_or(ModelError::NotFitted)?;
         times.check_reachable(stamp)?;
-        let to_sensor = times.pose_at(poses, stamp).inverse();
+        let to_sensor = self.ego.pose_at(times, poses, stamp).inverse();
         // The nearer end of the interval is moved; the other one is blended in.
         let (k, other, weight) = times.nearer_end(stamp);
         let weight = weight as f32;
@@ -82,5 +82,9 @@ impl SceneModel for RigidEgoMotion {
 
     fn set_window_poses(&mut self, poses: Option<[Isometry3<f64>; WINDOW_LEN]>) {
         self.ego.set_given(poses);
+    }
+
+    fn set_motion_ahead(&mut self, ahead: Option<MotionAhead>) {
+        self.ego.set_ahead(ahead);
     }
 }

@@ -24,7 +24,7 @@ use super::config::UpsamplerConfig;
 use super::schedule::Schedule;
 use super::window::{Admission, Interval, SweepWindow};
 use crate::cloud::{Cloud, Time};
-use crate::model::{ModelError, SceneModel, FORECAST_REACH};
+use crate::model::{ModelError, MotionAhead, SceneModel, FORECAST_REACH};
 
 /// Poses (`accept_pose`) kept for the windows to come.
 pub const KEPT_POSES: usize = 64;
@@ -58,6 +58,8 @@ pub struct UpsamplerStats {
     pub windows_fitted: u64,
     /// Windows fitted with the sensor poses given by `accept_pose` (`/tf`) rather than registered.
     pub windows_with_poses: u64,
+    /// Forecast sweeps whose sensor pose at their stamp came from `accept_pose` (`/tf`), not the window's motion.
+    pub forecasts_with_poses: u64,
     /// Complete windows replaced by a newer one before they could be fitted.
     pub windows_skipped: u64,
     pub fits_failed: u64,
@@ -101,7 +103,7 @@ pub struct Upsampler {
     originals: VecDeque<Arc<Cloud>>,
     /// Trigger stamps not yet served, in increasing order.
     triggers: VecDeque<Time>,
-    /// Sensor poses in a fixed frame by stamp (`/tf`), newest last, at most [`KEPT_POSES`].
+    /// Sensor poses in a fixed frame (`/tf`), in stamp order, at most [`KEPT_POSES`].
     poses: VecDeque<(Time, nalgebra::Isometry3<f64>)>,
     /// Whether a window has been fitted since the last reset (the first one fills the leading intervals).
     started: bool,
@@ -244,12 +246,46 @@ impl Upsampler {
 
     /// Records the sensor's pose in a fixed frame at `stamp` (from `/tf`). A window whose four sweeps all have a
     /// pose within [`POSE_STAMP_TOLERANCE_NS`] of their stamps is fitted with those poses instead of registering
-    /// its sweeps (models that compensate ego-motion; others ignore them). At most [`KEPT_POSES`] are kept.
+    /// its sweeps (models that compensate ego-motion; others ignore them). A forecast at a stamp the poses
+    /// reach moves the sensor as they say ([`Self::motion_ahead`]). At most [`KEPT_POSES`] are kept, the newest
+    /// by stamp; a second pose at a stamp replaces the first.
     pub fn accept_pose(&mut self, stamp: Time, pose: nalgebra::Isometry3<f64>) {
-        self.poses.push_back((stamp, pose));
+        let at = self.poses.partition_point(|(s, _)| *s < stamp);
+        match self.poses.get_mut(at) {
+            Some(same) if same.0 == stamp => same.1 = pose,
+            _ => self.poses.insert(at, (stamp, pose)),
+        }
         while self.poses.len() > KEPT_POSES {
             self.poses.pop_front();
         }
+    }
+
+    /// The recorded pose nearest `stamp` within [`POSE_STAMP_TOLERANCE_NS`].
+    fn pose_near(&self, stamp: Time) -> Option<nalgebra::Isometry3<f64>> {
+        self.poses
+            .iter()
+            .filter(|(s, _)| (s.as_nanos() - stamp.as_nanos()).abs() <= POSE_STAMP_TOLERANCE_NS)
+            .min_by_key(|(s, _)| (s.as_nanos() - stamp.as_nanos()).abs())
+            .map(|(_, p)| *p)
+    }
+
+    /// Forecast: the sensor's motion from the fitted window's newest sweep to `stamp`, where the recorded poses
+    /// know both ends — one at the newest sweep, and one at `stamp` or two around it (interpolated on SE(3)).
+    /// Never extrapolated, as a `/tf` lookup is not: beyond the newest pose the model continues the window's
+    /// motion.
+    fn motion_ahead(&self, stamp: Time) -> Option<MotionAhead> {
+        let newest = *self.fitted.as_ref()?.last()?;
+        if stamp <= newest {
+            return None;
+        }
+        let at_newest = self.pose_near(newest)?;
+        let at_stamp = self.pose_near(stamp).or_else(|| {
+            let after = self.poses.partition_point(|(s, _)| *s <= stamp);
+            let (&(ta, a), &(tb, b)) = (self.poses.get(after.checked_sub(1)?)?, self.poses.get(after)?);
+            let s = (stamp.as_nanos() - ta.as_nanos()) as f64 / (tb.as_nanos() - ta.as_nanos()) as f64;
+            Some(crate::model::ego::interpolate(&a, &b, s))
+        })?;
+        Some(MotionAhead { stamp, from_newest: at_newest.inverse() * at_stamp })
     }
 
     /// The recorded poses at the window's stamps, if every one has a pose.
@@ -257,14 +293,7 @@ impl Upsampler {
         if self.poses.is_empty() || window.len() != crate::model::WINDOW_LEN {
             return None;
         }
-        let find = |t: Time| {
-            self.poses
-                .iter()
-                .filter(|(s, _)| (s.as_nanos() - t.as_nanos()).abs() <= POSE_STAMP_TOLERANCE_NS)
-                .min_by_key(|(s, _)| (s.as_nanos() - t.as_nanos()).abs())
-                .map(|(_, p)| *p)
-        };
-        let found: Vec<_> = window.iter().filter_map(|c| find(c.stamp)).collect();
+        let found: Vec<_> = window.iter().filter_map(|c| self.pose_near(c.stamp)).collect();
         (found.len() == window.len()).then(|| std::array::from_fn(|i| found[i]))
     }
 
@@ -511,6 +540,9 @@ impl Upsampler {
             // A real sweep at the very stamp goes first (and the synthetic one is dropped as not later).
             self.release_originals_up_to(Some(stamp));
             let start = std::time::Instant::now();
+            let ahead = if forecast { self.motion_ahead(stamp) } else { None };
+            self.stats.forecasts_with_poses += u64::from(ahead.is_some());
+            self.model.set_motion_ahead(ahead);
             let cloud = self.model.predict(stamp).inspect_err(|_| {
                 if triggered {
                     // The triggers of this call not answered now never will be.

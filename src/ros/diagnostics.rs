@@ -152,6 +152,7 @@ pub fn report(ctx: &Context, status: &WorkerStatus) -> DiagnosticArray {
         kv("windows_skipped", e.windows_skipped),
         kv("fits_failed", e.fits_failed),
         kv("windows_with_tf_poses", e.windows_with_poses),
+        kv("forecasts_with_tf_poses", e.forecasts_with_poses),
         kv("tf_poses", status.tf_poses),
         kv("tf_refused", status.tf_refused),
         kv("tf_dropped", status.tf_dropped),

@@ -65,7 +65,7 @@ fn summary(label: Option<&str>, shared: &Shared, receive: &ReceiveStats, cpu_ms_
     log.info(&format!(
         "shutting down: {input}clouds_received={} malformed_inputs={} sweeps_in={} windows_fitted={} \
          windows_skipped={} synthetic_published={} originals_published={} queue_dropped={} publish_errors={} \
-         windows_with_tf_poses={} window_resets={} fits_failed={} decode_cpu_ms_per_cloud={:.2} \
+         windows_with_tf_poses={} forecasts_with_tf_poses={} window_resets={} fits_failed={} decode_cpu_ms_per_cloud={:.2} \
          engine_cpu_ms_per_window={:.1} publish_cpu_ms_per_output={:.2} process_cpu_ms_per_cloud={:.1} \
          triggers_answered={} triggers_dropped={} triggers_out_of_span={} triggers_overflow={} \
          trigger_latency_ms_p50={} stamp_to_publish_ms_p50={}",
@@ -79,6 +79,7 @@ fn summary(label: Option<&str>, shared: &Shared, receive: &ReceiveStats, cpu_ms_
         status.queue_dropped,
         status.publish_errors,
         e.windows_with_poses,
+        e.forecasts_with_poses,
         e.resets,
         e.fits_failed,
         per(receive.decode_cpu_ns.load(Ordering::Relaxed) as f64, clouds),

@@ -230,7 +230,8 @@ pub type ErrorLog = Box<dyn FnMut(&str) + Send>;
 /// Sweep poses from `/tf`: each sweep's stamp and frame wait in its lane until the buffer can place the frame in
 /// the fixed frame at that stamp (a transform often arrives just after the cloud it belongs to); a sweep still
 /// waiting when [`AWAITING_POSES`] newer ones have arrived goes without (its window is registered instead).
-/// One buffer serves every lane.
+/// Trigger stamps wait the same way, in the newest sweep's frame: a forecast at a stamp the buffer reaches puts
+/// the sensor where `/tf` says. One buffer serves every lane.
 struct TfPoses {
     fixed_frame: String,
     buffer: TfBuffer,
@@ -255,6 +256,10 @@ struct Served {
     newest_received: Option<Instant>,
     /// Sweeps waiting for their pose from `/tf`.
     awaiting: VecDeque<(Time, String)>,
+    /// Trigger stamps waiting for the sensor's pose there, at most [`AWAITING_POSES`] ...
+    awaiting_triggers: VecDeque<(Time, String)>,
+    /// ... in the newest sweep's frame.
+    sensor_frame: Option<String>,
     /// Trigger stamps not yet answered and when they arrived, oldest first, at most [`TRIGGER_ARRIVALS_KEPT`].
     trigger_arrivals: VecDeque<(Time, Instant)>,
     /// The node's clock (sim time where set), for how far behind its stamp a sweep is published.
@@ -300,6 +305,7 @@ impl Served {
             Event::Sweep { cloud, received } => {
                 self.newest_received = Some(received);
                 if tf.is_some() {
+                    self.sensor_frame = Some(cloud.frame_id.clone());
                     self.awaiting.push_back((cloud.stamp, cloud.frame_id.clone()));
                     while self.awaiting.len() > AWAITING_POSES {
                         self.awaiting.pop_front();
@@ -312,6 +318,12 @@ impl Served {
                 self.trigger_arrivals.push_back((stamp, received));
                 while self.trigger_arrivals.len() > TRIGGER_ARRIVALS_KEPT {
                     self.trigger_arrivals.pop_front();
+                }
+                if let Some(frame) = self.sensor_frame.clone() {
+                    self.awaiting_triggers.push_back((stamp, frame));
+                    while self.awaiting_triggers.len() > AWAITING_POSES {
+                        self.awaiting_triggers.pop_front();
+                    }
                 }
                 self.engine.accept_trigger(stamp);
             }
@@ -332,14 +344,16 @@ impl Served {
         let Some(tf) = tf else { return };
         let (buffer, fixed, engine) = (&tf.buffer, tf.fixed_frame.as_str(), &mut self.engine);
         let mut found = 0;
-        self.awaiting.retain(|(stamp, frame)| match buffer.lookup(fixed, frame, *stamp) {
+        let mut resolve = |(stamp, frame): &(Time, String)| match buffer.lookup(fixed, frame, *stamp) {
             Some(pose) => {
                 engine.accept_pose(*stamp, pose);
                 found += 1;
                 false
             }
             None => true,
-        });
+        };
+        self.awaiting.retain(&mut resolve);
+        self.awaiting_triggers.retain(&mut resolve);
         let refused = buffer.refused();
         self.shared.update(|s| {
             s.tf_poses += found;
@@ -483,6 +497,8 @@ pub fn spawn_lanes(
                     sink: l.sink,
                     newest_received: None,
                     awaiting: VecDeque::new(),
+                    awaiting_triggers: VecDeque::new(),
+                    sensor_frame: None,
                     trigger_arrivals: VecDeque::new(),
                     clock: clock.clone(),
                 })
@@ -638,6 +654,57 @@ mod tests {
             .collect();
         // Factor 2 in (100, 200) and (200, 300); factor 4 in (300, 400).
         assert_eq!(synthetic, vec![150, 250, 325, 350, 375]);
+    }
+
+    /// Forecast at a camera's trigger with the sensor's poses from `/tf`: the trigger stamp is looked up in the
+    /// buffer like a sweep's, and the forecast sweep is the newest one moved to where `/tf` puts the sensor at the
+    /// trigger (0.9 m along x), not where the window's motion continued would (0.65 m). Rigid ego-motion with
+    /// every assembly step off, so the sweep shows exactly that motion.
+    #[test]
+    fn a_forecast_trigger_takes_the_sensor_pose_tf_gives_at_its_stamp() {
+        let mut config = engine().config().clone();
+        config.model.kind = ModelKind::Rigid;
+        let assembly = &mut config.model.settings.assembly;
+        (assembly.render.enabled, assembly.ground_rays.enabled, assembly.blend.enabled) = (false, false, false);
+        (config.window.interval, config.schedule) = (crate::pipeline::Interval::Forecast, Schedule::Trigger);
+        config.output.publish_originals = false;
+        let shared = Shared::new(100, 300);
+        let got = Arc::new(Mutex::new(Vec::new()));
+        let g = got.clone();
+        let sink: Sink = Box::new(move |o: &Output| {
+            g.lock().unwrap().push((o.cloud.stamp, o.cloud.xyz.clone()));
+            Ok(())
+        });
+        let odom = Some("odom".to_string());
+        let handle = spawn(shared.clone(), Upsampler::new(config), sink, Box::new(|_| {}), odom);
+        let at = |ms: i64| Time::from_nanos(ms * 1_000_000);
+        let pose = |ms: i64, x: f64| Transform {
+            parent: "odom".into(),
+            child: "l".into(),
+            stamp: at(ms),
+            pose: nalgebra::Isometry3::translation(x, 0.0, 0.0),
+        };
+        // The sensor at 0.2 m per sweep, and at 0.9 m (it sped up) 50 ms after the newest sweep.
+        let transforms = vec![pose(0, 0.0), pose(100, 0.2), pose(200, 0.4), pose(300, 0.6), pose(350, 0.9)];
+        shared.push(Event::Transforms { transforms, fixed: false });
+        let scene: Vec<[f32; 3]> = (0..20).map(|i| [5.0 + i as f32, (i % 3) as f32, 0.5]).collect();
+        for i in 0..4 {
+            let cloud = Cloud::from_xyz("l", at(i * 100), scene.clone());
+            shared.push(Event::Sweep { cloud, received: Instant::now() });
+        }
+        wait_for(&shared, |s| s.engine.windows_fitted == 1 && !s.fitting);
+        shared.push(Event::Trigger { stamp: at(350), received: Instant::now() });
+        wait_for(&shared, |s| s.engine.synthetic_out == 1);
+        shared.shutdown();
+        handle.join().unwrap();
+        assert_eq!(shared.status().engine.forecasts_with_poses, 1);
+        let got = got.lock().unwrap();
+        assert_eq!(got.len(), 1);
+        assert_eq!(got[0].0, at(350));
+        // The newest sweep's points, seen from 0.3 m further on.
+        for (p, s) in got[0].1.iter().zip(&scene) {
+            assert!((p[0] - (s[0] - 0.3)).abs() < 1e-4 && (p[1] - s[1]).abs() < 1e-4, "{p:?} from {s:?}");
+        }
     }
 
     /// Copy-nearest, 20 ms per fit: slower than the sweeps come.

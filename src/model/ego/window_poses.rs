@@ -17,7 +17,7 @@ use super::point_icp::register_point_to_point;
 use super::EgoMotionConfig;
 use crate::cloud::{Cloud, Time};
 use crate::model::stages::Stage;
-use crate::model::WINDOW_LEN;
+use crate::model::{MotionAhead, WindowTimes, WINDOW_LEN};
 
 /// Registered steps kept between windows (a window needs three; the rest allow a small reordering).
 pub const KEPT_STEPS: usize = 8;
@@ -35,6 +35,8 @@ pub struct EgoMotion {
     config: EgoMotionConfig,
     /// Poses of the next window's sweeps in a fixed frame (`/tf`), used instead of registration once.
     given: Option<[Isometry3<f64>; WINDOW_LEN]>,
+    /// The sensor's motion to a stamp after the fitted window (`/tf`), for the forecast at that stamp.
+    ahead: Option<MotionAhead>,
     steps: VecDeque<Step>,
     target: Option<(Time, PointToPlaneIcp)>,
     /// Pairs registered since construction (a measure of the cache's work).
@@ -45,7 +47,7 @@ pub struct EgoMotion {
 
 impl EgoMotion {
     pub fn new(config: EgoMotionConfig) -> Self {
-        Self { config, given: None, steps: VecDeque::new(), target: None, registrations: 0, degenerate: 0 }
+        Self { config, given: None, ahead: None, steps: VecDeque::new(), target: None, registrations: 0, degenerate: 0 }
     }
 
     /// Pairs registered so far (the others came from the cache).
@@ -61,6 +63,7 @@ impl EgoMotion {
     /// Forgets every kept step and target (the stream broke).
     pub fn reset(&mut self) {
         self.given = None;
+        self.ahead = None;
         self.steps.clear();
         self.target = None;
     }
@@ -73,6 +76,25 @@ impl EgoMotion {
     /// not from registration.
     pub fn set_given(&mut self, poses: Option<[Isometry3<f64>; WINDOW_LEN]>) {
         self.given = poses;
+    }
+
+    /// Sets the sensor's motion from the fitted window's newest sweep to a stamp after it (`/tf`): the pose
+    /// [`Self::pose_at`] gives at that stamp.
+    pub fn set_ahead(&mut self, ahead: Option<MotionAhead>) {
+        self.ahead = ahead;
+    }
+
+    /// The sensor's pose at `stamp` in the first sweep's frame, given the window's `poses`: after the newest
+    /// sweep, moved from it by the motion [`Self::set_ahead`] gave for that stamp where there is one; otherwise
+    /// interpolated or continued from the poses ([`WindowTimes::pose_at`]).
+    pub fn pose_at(&self, times: &WindowTimes, poses: &[Isometry3<f64>; WINDOW_LEN], stamp: Time) -> Isometry3<f64> {
+        let newest = WINDOW_LEN - 1;
+        match self.ahead {
+            Some(ahead) if self.config.enabled && ahead.stamp == stamp && stamp > times.stamps[newest] => {
+                poses[newest] * ahead.from_newest
+            }
+            _ => times.pose_at(poses, stamp),
+        }
     }
 
     /// The pose of each sweep's sensor frame in the first sweep's frame (the identity for every sweep when
