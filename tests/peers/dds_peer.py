@@ -574,8 +574,10 @@ def camera(args):
             if not sample.sample_info.valid_data:
                 continue
             stamp = ns(sample.header.stamp)
-            if sweeps and stamp <= sweeps[-1]:
+            if sweeps and stamp == sweeps[-1]:
                 continue
+            if sweeps and stamp < sweeps[-1]:
+                pending = []   # a looped player started over: the old pass's triggers are not asked any more
             sweeps.append(stamp)
             last_cloud = now
             pending += [(now + k / args.rate, stamp + k * period_ns) for k in range(1, args.per_sweep + 1)]

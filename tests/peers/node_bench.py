@@ -13,6 +13,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 BIN = os.path.join(ROOT, 'target', 'release', 'lidar_upsampler')
 DATA = os.path.join(ROOT, '..', 'shared', 'data')
 BAGS = {'pandaset': ('pandaset-002', '/pandar64/points'), 'kitti360': ('kitti360-3000', '/velodyne_points')}
+TRIGGER = '/camera/image_raw'
 
 
 def summary(log, topic, several):
@@ -42,7 +43,10 @@ def main():
     ap.add_argument('--inputs', nargs='+', default=['pandaset'], choices=sorted(BAGS))
     ap.add_argument('--seconds', type=float, default=40.0)
     ap.add_argument('--out', default=os.path.join(ROOT, 'out', 'node_bench'))
+    ap.add_argument('--forecast', action='store_true',
+                    help='interval forecast, answering a Cyclone camera peer that sends two triggers per sweep (30 Hz)')
     args = ap.parse_args()
+    assert not (args.forecast and len(args.inputs) > 1), '--forecast takes one input'
     with open('/proc/net/dev') as f:
         interfaces = [l.split(':')[0].strip() for l in f.readlines()[2:]]
     assert interfaces == ['lo'], f'only loopback, got {interfaces}'
@@ -52,12 +56,19 @@ def main():
     several = len(inputs) > 1
     outputs = [f'{topic}/upsampled' for _, topic in inputs] if several else ['/points_out']
     py = sys.executable
+    peer = [py, os.path.join(ROOT, 'tests', 'peers', 'dds_peer.py')]
+    if args.forecast:
+        peer += ['camera', '--points-in', inputs[0][1], '--points-out', outputs[0], '--trigger', TRIGGER]
+    else:
+        peer += ['listen', '--meta-only', *outputs, '--best-effort']
     listener = subprocess.Popen(
-        [py, os.path.join(ROOT, 'tests', 'peers', 'dds_peer.py'), 'listen', '--meta-only', *outputs,
-         '--best-effort', '--duration', str(args.seconds + 60), '--idle', '5'],
+        peer + ['--duration', str(args.seconds + 60), '--idle', '5'],
         stdout=subprocess.PIPE, stderr=open(os.path.join(args.out, 'listener.log'), 'w'), env=env, text=True)
     assert json.loads(listener.stdout.readline()).get('ready')
     node_args = [BIN, 'node', '--ros-args', '--params-file', args.config]
+    if args.forecast:
+        node_args += ['-p', 'interval:=forecast', '-p', 'publish_originals:=false', '-p', f'trigger_topic:={TRIGGER}',
+                      '-p', 'trigger_type:=Image']
     if several:
         node_args += ['-p', 'inputs:=[' + ', '.join(t for _, t in inputs) + ']']
     else:
@@ -80,7 +91,7 @@ def main():
 
     log = open(os.path.join(args.out, 'node.log')).read()
     report = {'config': os.path.relpath(args.config, ROOT), 'seconds': args.seconds, 'node_exit': node_status,
-              'inputs': {}}
+              'forecast': args.forecast, 'inputs': {}}
     for (bag, topic), output in zip(inputs, outputs):
         counts = summary(log, topic, several)
         real = bag_stamps(bag, topic)
@@ -101,6 +112,16 @@ def main():
             'publish_cpu_ms_per_output': counts.get('publish_cpu_ms_per_output'),
             'process_cpu_ms_per_cloud': counts.get('process_cpu_ms_per_cloud'),
         }
+        if args.forecast:
+            # Every output answers a trigger; the node's latency is from a trigger's arrival to its publication.
+            asked = set(received['triggers'])
+            report['inputs'][topic].update({
+                'triggers_sent': len(received['triggers']),
+                'triggers_answered': counts.get('triggers_answered'),
+                'triggers_dropped': counts.get('triggers_dropped'),
+                'answers_received': sum(1 for c in clouds if c['stamp_ns'] in asked),
+                'trigger_latency_ms_p50': counts.get('trigger_latency_ms_p50'),
+            })
     with open(os.path.join(args.out, 'report.json'), 'w') as f:
         json.dump(report, f, indent=1)
     print(json.dumps(report, indent=1))
