@@ -14,6 +14,7 @@
     ego_motion:
       icp:
         voxel: 1.5                # m, coarser than the default: cheaper, no lower replay scores
+        min_points: 300           # a sparse sweep (8 beams) keeps what the default voxel leaves it
     residual:
       predict_voxel: 0.6          # m, one network evaluation per voxel at full resolution
       moving_points:

@@ -348,8 +348,8 @@ fn sparse_rings_are_drawn_along_the_sensors_rays_on_kitti_16_beams() {
 /// point (point-to-plane is blind there), its ground kept at its own ranges, the rest moved (no ray between two
 /// rings that far apart reaches either). In every interval the F-score beats both real neighbours; on average it
 /// beats the best of them (an oracle) by more than 0.05 and its CD is lower; drawn as a dense sweep instead (the
-/// ground re-cast onto the ground at t, which a few rings cannot show) the mean F-score is lower (0.834 against
-/// 0.846 as measured: the dense drawing's CD is the lower one, 0.841 against 0.850).
+/// ground re-cast onto the ground at t, which a few rings cannot show) the mean F-score is lower (the dense
+/// drawing's CD is the lower one: docs/design.md, "Assembly").
 #[test]
 fn an_8_beam_sensors_sweeps_beat_copying_either_neighbour() {
     let never = ("assembly.sparse_ring_gap", 180.0.into());

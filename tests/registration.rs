@@ -24,8 +24,13 @@ const KISS_ICP_OS0_8_EVERY_SECOND: [f64; 4] = [1.409, 1.525, 1.508, 1.584];
 /// window slides over them (`eval --protocol odometry`), and how many of those pairs were registered point to
 /// point (point-to-plane blind).
 fn registered_motion(clouds: &[Cloud], factor: usize) -> (Vec<f64>, u64) {
+    registered_motion_with(&UpsamplerConfig::default(), clouds, factor)
+}
+
+/// [`registered_motion`] with the engine `config`.
+fn registered_motion_with(config: &UpsamplerConfig, clouds: &[Cloud], factor: usize) -> (Vec<f64>, u64) {
     let sequence = Sequence { name: "shared bag".into(), kind: DatasetKind::Lidar, frames: clouds.to_vec() };
-    let report = odometry(&sequence, &UpsamplerConfig::default(), factor, &[]).unwrap();
+    let report = odometry(&sequence, config, factor, &[]).unwrap();
     let steps: Vec<f64> = report.steps.iter().map(|s| s.motion_per_scan_m * factor as f64).collect();
     assert_eq!(steps.len(), (clouds.len() - 1) / factor);
     (steps, report.point_to_point_pairs)
@@ -37,19 +42,27 @@ fn mean(values: &[f64]) -> f64 {
 
 /// On the 8-beam OS0-8 point-to-plane is blind (every normal is a ring's or the ground's): every pair is
 /// registered point to point, and the motion per scan comes within 15 % of KISS-ICP's on average, and within a
-/// quarter on every pair — scan to scan, and every second scan as the replay protocol's factor 2 feeds it.
+/// quarter on every pair — scan to scan, and every second scan as the replay protocol's factor 2 feeds it. With
+/// the default config and with the real-time one, whose coarser voxel keeps an 8-beam sweep at its
+/// `min_points` (at 1.5 m it would register a few hundred points, normals that look well spread, and half the
+/// motion).
 #[test]
 fn an_8_beam_sensor_moves_as_far_as_kiss_icp_says() {
     let clouds = common::clouds(common::data("ouster-os0-8"), "/os_cloud_node/points");
-    for (spacing, kiss) in [(1, &KISS_ICP_OS0_8_PER_SCAN[..]), (2, &KISS_ICP_OS0_8_EVERY_SECOND[..])] {
-        let (ours, degenerate) = registered_motion(&clouds, spacing);
-        eprintln!("every {spacing}: ours {ours:.3?}, KISS-ICP {kiss:?}");
+    let realtime = lidar_upsampler::params_file::read_engine_config(std::path::Path::new("realtime")).unwrap();
+    let runs = [(1, &KISS_ICP_OS0_8_PER_SCAN[..]), (2, &KISS_ICP_OS0_8_EVERY_SECOND[..])];
+    for ((spacing, kiss), (name, config)) in runs
+        .iter()
+        .flat_map(|run| [(*run, ("default", UpsamplerConfig::default())), (*run, ("realtime", realtime.clone()))])
+    {
+        let (ours, degenerate) = registered_motion_with(&config, &clouds, spacing);
+        eprintln!("{name}, every {spacing}: ours {ours:.3?}, KISS-ICP {kiss:?}");
         assert_eq!(ours.len(), kiss.len());
-        assert_eq!(degenerate, ours.len() as u64, "every pair point to point");
+        assert_eq!(degenerate, ours.len() as u64, "{name}: every pair point to point");
         let (a, b) = (mean(&ours), mean(kiss));
-        assert!((a / b - 1.0).abs() < 0.15, "every {spacing}: mean {a:.3} m against KISS-ICP's {b:.3} m");
+        assert!((a / b - 1.0).abs() < 0.15, "{name}, every {spacing}: mean {a:.3} m against KISS-ICP's {b:.3} m");
         for (x, y) in ours.iter().zip(kiss) {
-            assert!((x / y - 1.0).abs() < 0.25, "every {spacing}: {x:.3} m against KISS-ICP's {y:.3} m");
+            assert!((x / y - 1.0).abs() < 0.25, "{name}, every {spacing}: {x:.3} m against KISS-ICP's {y:.3} m");
         }
     }
 }

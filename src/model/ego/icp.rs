@@ -20,6 +20,9 @@ settings! {
     pub struct IcpConfig {
         /// Voxel edge for downsampling both sweeps: coarser registers fewer points, a few cm less accurately.
         pub voxel: f32 = 1.0 => above(0.0, 100.0).unit("m"),
+        /// Fewest points a sweep is registered with: one that keeps fewer at `voxel` (a sensor of few beams) is
+        /// downsampled finer, at the voxel that keeps about this many (0: `voxel` for every sweep).
+        pub min_points: usize = 0 => count(0, 1_000_000),
         /// Neighbours used to estimate a target point's normal.
         pub normal_neighbors: usize = 10 => count(3, 100).advanced(),
         /// Final correspondence distance; the first `coarse_iterations` use three times this.
@@ -130,8 +133,13 @@ pub(super) fn to_vec(p: &[f32; 3]) -> Vector3<f64> {
 }
 
 impl PointToPlaneIcp {
-    pub fn new(target: &[[f32; 3]], config: IcpConfig) -> Self {
-        let points = downsample(target, config.voxel);
+    pub fn new(target: &[[f32; 3]], mut config: IcpConfig) -> Self {
+        let mut points = downsample(target, config.voxel);
+        if points.len() < config.min_points && !points.is_empty() {
+            // A ring's samples number about its length over the voxel: the voxel that keeps `min_points`.
+            config.voxel *= points.len() as f32 / config.min_points as f32;
+            points = downsample(target, config.voxel);
+        }
         let tree = NearestNeighbors::new(&points);
         let k = config.normal_neighbors.min(points.len()).max(1);
         let normals = if points.len() >= 3 {
@@ -141,6 +149,11 @@ impl PointToPlaneIcp {
             vec![Vector3::z(); points.len()]
         };
         Self { config, points, normals, tree }
+    }
+
+    /// The voxel the target was downsampled at (finer than the configured one for a sparse sweep).
+    pub fn voxel(&self) -> f32 {
+        self.config.voxel
     }
 
     /// The target's downsampled points (what [`PointToPlaneIcp::register_downsampled`] takes as a source).

@@ -146,7 +146,8 @@ impl EgoMotion {
         let newest = PointToPlaneIcp::new(&to.xyz, self.config.icp);
         let registration = target.register_downsampled(newest.points(), guess);
         let point_to_point = if registration.is_degenerate(&self.config.icp) {
-            register_point_to_point(&from.xyz, newest.points(), guess, &self.config.icp)
+            let config = super::IcpConfig { voxel: newest.voxel(), ..self.config.icp };
+            register_point_to_point(&from.xyz, newest.points(), guess, &config)
         } else {
             None
         };
