@@ -418,6 +418,44 @@ fn a_forecast_horizon_beyond_the_models_reach_is_cut_to_it() {
     assert_eq!(engine.stats().fits_failed, 0);
 }
 
+/// A stream that jumps back in time (a looped bag) after more than [`KEPT_POSES`] poses: the old pass's poses,
+/// all ahead of the new pass, go, and the new pass's windows are fitted with its own poses — given before each
+/// sweep (as `eval` gives them) or after it (as the node resolves them).
+#[test]
+fn poses_of_a_stream_that_jumped_back_make_room_for_the_new_ones() {
+    use lidar_upsampler::pipeline::upsampler::KEPT_POSES;
+    for pose_first in [true, false] {
+        let mut c = config(Schedule::Factor(2), Interval::Latest, false, false);
+        c.model.kind = ModelKind::Rigid;
+        let mut engine = Upsampler::new(c);
+        let at = |ms: i64| Time::from_nanos(ms * 1_000_000);
+        let scene: Vec<[f32; 3]> = (0..20).map(|i| [5.0 + i as f32, (i % 4) as f32, 0.5]).collect();
+        let feed = |engine: &mut Upsampler, ms: i64| {
+            let pose = nalgebra::Isometry3::translation(ms as f64 * 1e-3, 0.0, 0.0);
+            let sweep = Cloud::from_xyz("lidar", at(ms), scene.clone());
+            if pose_first {
+                engine.accept_pose(at(ms), pose);
+                engine.push_sweep(sweep).unwrap();
+            } else {
+                engine.accept(sweep);
+                engine.accept_pose(at(ms), pose);
+                engine.run_pending().unwrap();
+            }
+        };
+        let first_pass = KEPT_POSES as i64 + 10;
+        for i in 0..first_pass {
+            feed(&mut engine, 60_000 + i * PERIOD_MS);
+        }
+        let before = engine.stats().windows_with_poses;
+        for i in 0..8 {
+            feed(&mut engine, i * PERIOD_MS);
+        }
+        assert_eq!(engine.stats().resets, 1);
+        assert_eq!(before, first_pass as u64 - 3, "pose first: {pose_first}");
+        assert_eq!(engine.stats().windows_with_poses - before, 5, "pose first: {pose_first}");
+    }
+}
+
 /// Forecast with the sensor's poses from `/tf`: where the recorded poses reach the forecast stamp (one at it, or
 /// two around it, interpolated) the sensor at t is where they put it; where they stop before it the window's
 /// motion is continued (a `/tf` lookup does not extrapolate). Rigid ego-motion with every assembly step off, so a

@@ -84,8 +84,8 @@ impl EvalArgs {
             ("--intervals", self.intervals.is_some()),
             ("--save-sweeps", self.save_sweeps.is_some()),
             ("--ignore-tf", self.ignore_tf),
-            ("--tf-at-stamp", self.tf_at_stamp),
         ];
+        let forecast_only = [("--tf-at-stamp", self.tf_at_stamp)];
         let paper_only = [
             ("--dhb", self.dhb.is_some()),
             ("--skip-windows", self.skip_windows.is_some()),
@@ -95,14 +95,15 @@ impl EvalArgs {
         ];
         let foreign: Vec<(&'static str, bool)> = match self.protocol.as_str() {
             "forecast" => paper_only.to_vec(),
-            "replay" => paper_only.iter().chain(&replay_and_forecast[4..]).copied().collect(),
+            "replay" => paper_only.iter().chain(&forecast_only).copied().collect(),
             "odometry" => paper_only
                 .iter()
                 .chain(&replay_and_forecast[1..])
+                .chain(&forecast_only)
                 .chain(&[("--model", self.model.is_some())])
                 .copied()
                 .collect(),
-            _ => replay_and_forecast.to_vec(),
+            _ => replay_and_forecast.iter().chain(&forecast_only).copied().collect(),
         };
         foreign.iter().filter(|(_, given)| *given).map(|(flag, _)| *flag).collect()
     }
@@ -178,6 +179,11 @@ pub fn run_eval_command(args: &EvalArgs) -> anyhow::Result<()> {
     }
     if args.protocol == "replay" || args.protocol == "forecast" {
         let (sequence, poses) = bag_and_poses(args)?;
+        if args.tf_at_stamp && poses.is_empty() {
+            eprintln!(
+                "warning: --tf-at-stamp: the bag has no /tf pose of the sensor; every forecast continues the motion"
+            );
+        }
         if args.protocol == "forecast" {
             let (factor, intervals, tf_at_stamp) = (args.factor.unwrap_or(2), args.intervals, args.tf_at_stamp);
             let options = ForecastOptions { factor, intervals, tf_at_stamp };

@@ -90,9 +90,9 @@ pub struct ForecastReport {
     pub size_ratio_mean: f64,
     /// Input sweeps that came with a `/tf` pose.
     pub input_poses: usize,
-    /// Whether the `/tf` pose at each forecast stamp was given too ([`ForecastOptions::tf_at_stamp`]) ...
+    /// Whether the `/tf` pose at each forecast stamp was given too ([`ForecastOptions::tf_at_stamp`]).
     pub tf_at_stamp: bool,
-    /// ... and the forecasts whose sensor pose came from it.
+    /// The forecasts whose sensor pose at their stamp came from `/tf`.
     pub forecasts_with_poses: u64,
     pub per_interval: Vec<ForecastScore>,
 }
@@ -180,8 +180,9 @@ pub fn forecast(
         let mut answers = Vec::new();
         for engine in [&mut model, &mut ego] {
             for &j in &wanted {
-                let at_stamp = crate::bag::pose_near(poses, frames[j].stamp).filter(|_| options.tf_at_stamp);
-                if let Some((t, pose)) = at_stamp {
+                if let Some((t, pose)) =
+                    options.tf_at_stamp.then(|| crate::bag::pose_near(poses, frames[j].stamp)).flatten()
+                {
                     engine.accept_pose(t, pose);
                 }
                 engine.accept_trigger(frames[j].stamp);

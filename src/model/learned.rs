@@ -366,8 +366,8 @@ impl<N: FlowNetwork> SceneModel for LearnedModel<N> {
         self.ego.set_given(poses);
     }
 
-    fn set_motion_ahead(&mut self, ahead: Option<super::MotionAhead>) {
-        self.ego.set_ahead(ahead);
+    fn set_motion_ahead(&mut self, ahead: Option<super::MotionAhead>) -> bool {
+        self.ego.set_ahead(ahead)
     }
 }
 

@@ -99,8 +99,10 @@ pub trait SceneModel: Send {
 
     /// The sensor's motion from the fitted window's newest sweep to a stamp after it, where `/tf` knows it (or
     /// `None`): a forecast at that stamp puts the sensor there instead of continuing the last interval's motion.
-    /// Models without ego-motion ignore it.
-    fn set_motion_ahead(&mut self, _ahead: Option<MotionAhead>) {}
+    /// Returns whether the model uses it: models without ego-motion ignore it.
+    fn set_motion_ahead(&mut self, _ahead: Option<MotionAhead>) -> bool {
+        false
+    }
 }
 
 /// The sensor's motion from the newest sweep of a window to a later stamp ([`SceneModel::set_motion_ahead`]).

@@ -84,7 +84,7 @@ impl SceneModel for RigidEgoMotion {
         self.ego.set_given(poses);
     }
 
-    fn set_motion_ahead(&mut self, ahead: Option<MotionAhead>) {
-        self.ego.set_ahead(ahead);
+    fn set_motion_ahead(&mut self, ahead: Option<MotionAhead>) -> bool {
+        self.ego.set_ahead(ahead)
     }
 }

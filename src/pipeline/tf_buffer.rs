@@ -19,6 +19,9 @@ use crate::pipeline::upsampler::POSE_STAMP_TOLERANCE_NS;
 pub const HISTORY_PER_FRAME: usize = 200;
 /// Frames kept at most; transforms of further frames are refused.
 pub const MAX_FRAMES: usize = 256;
+/// A timed transform this much older (ns) than its edge's newest starts the edge's history afresh: time jumped
+/// back (a looped bag, a restarted simulation).
+pub const JUMP_BACK_NS: i64 = 2_000_000_000;
 /// Edges climbed at most from a frame towards the fixed frame.
 pub const MAX_DEPTH: usize = 16;
 
@@ -101,6 +104,11 @@ impl TfBuffer {
             edge.history.push_back((stamp, pose));
             return;
         }
+        // A transform far older than the newest: time jumped back (a looped bag), and the old history would lie
+        // ahead of every lookup to come.
+        if edge.history.back().is_some_and(|(newest, _)| stamp.as_nanos() < newest.as_nanos() - JUMP_BACK_NS) {
+            edge.history.clear();
+        }
         // In stamp order; a repeated stamp replaces its transform.
         let at = edge.history.partition_point(|(s, _)| *s < stamp);
         match edge.history.get_mut(at) {
@@ -166,6 +174,26 @@ mod tests {
         // A frame the chain does not reach, and the frame itself.
         assert_eq!(tf.lookup("map", "lidar", at(10.5)), None);
         assert_eq!(tf.lookup("lidar", "lidar", at(10.5)), Some(Isometry3::identity()));
+    }
+
+    #[test]
+    fn a_jump_back_in_time_starts_an_edges_history_afresh() {
+        let mut tf = TfBuffer::new();
+        let at = |ms: i64| Time::from_nanos(ms * 1_000_000);
+        let x = |v: f64| Isometry3::translation(v, 0.0, 0.0);
+        // A full history of a first pass, 10 s on; then the bag starts over at 0.
+        for k in 0..HISTORY_PER_FRAME as i64 {
+            tf.insert("odom", "lidar", at(10_000 + 10 * k), x(100.0), false);
+        }
+        tf.insert("odom", "lidar", at(0), x(1.0), false);
+        tf.insert("odom", "lidar", at(100), x(2.0), false);
+        let pose = tf.lookup("odom", "lidar", at(50)).expect("the new pass is kept");
+        assert!((pose.translation.x - 1.5).abs() < 1e-9, "{pose:?}");
+        assert!(tf.lookup("odom", "lidar", at(10_500)).is_none(), "the old pass is gone");
+        // Late by less than the jump: kept beside the rest, in order.
+        tf.insert("odom", "lidar", at(40), x(1.4), false);
+        assert!((tf.lookup("odom", "lidar", at(40)).unwrap().translation.x - 1.4).abs() < 1e-9);
+        assert!(tf.lookup("odom", "lidar", at(100)).is_some());
     }
 
     #[test]

@@ -30,6 +30,10 @@ use crate::model::{ModelError, MotionAhead, SceneModel, FORECAST_REACH};
 pub const KEPT_POSES: usize = 64;
 /// A pose counts as a sweep's when its stamp is this close (ns) to the sweep's.
 pub const POSE_STAMP_TOLERANCE_NS: i64 = 1_000_000;
+/// A pose this much older (ns) than the newest kept one means its stream jumped back in time (a looped bag, a
+/// restarted simulation): the poses start afresh. Kept, the old stream's would lie ahead of the new one's, push
+/// them out (the oldest go first) and be taken as poses to come.
+pub const POSE_JUMP_BACK_NS: i64 = 2_000_000_000;
 /// The default forecast horizon's allowance beyond one input period, as a share of it (sweeps jitter).
 pub const FORECAST_SLACK: f64 = 0.25;
 
@@ -248,8 +252,12 @@ impl Upsampler {
     /// pose within [`POSE_STAMP_TOLERANCE_NS`] of their stamps is fitted with those poses instead of registering
     /// its sweeps (models that compensate ego-motion; others ignore them). A forecast at a stamp the poses
     /// reach moves the sensor as they say ([`Self::motion_ahead`]). At most [`KEPT_POSES`] are kept, the newest
-    /// by stamp; a second pose at a stamp replaces the first.
+    /// by stamp; a second pose at a stamp replaces the first; one [`POSE_JUMP_BACK_NS`] older than the newest
+    /// starts them afresh.
     pub fn accept_pose(&mut self, stamp: Time, pose: nalgebra::Isometry3<f64>) {
+        if self.poses.back().is_some_and(|(newest, _)| stamp.as_nanos() < newest.as_nanos() - POSE_JUMP_BACK_NS) {
+            self.poses.clear();
+        }
         let at = self.poses.partition_point(|(s, _)| *s < stamp);
         match self.poses.get_mut(at) {
             Some(same) if same.0 == stamp => same.1 = pose,
@@ -541,8 +549,7 @@ impl Upsampler {
             self.release_originals_up_to(Some(stamp));
             let start = std::time::Instant::now();
             let ahead = if forecast { self.motion_ahead(stamp) } else { None };
-            self.stats.forecasts_with_poses += u64::from(ahead.is_some());
-            self.model.set_motion_ahead(ahead);
+            let posed = self.model.set_motion_ahead(ahead);
             let cloud = self.model.predict(stamp).inspect_err(|_| {
                 if triggered {
                     // The triggers of this call not answered now never will be.
@@ -550,6 +557,7 @@ impl Upsampler {
                 }
             })?;
             self.stats.last_predict = Some(start.elapsed());
+            self.stats.forecasts_with_poses += u64::from(posed);
             self.emit(Arc::new(cloud), OutputKind::Synthetic);
         }
         self.release_originals_up_to(Some(b));

@@ -57,6 +57,10 @@ impl SceneModel for PanicEveryNthFit {
     fn set_window_poses(&mut self, poses: Option<[nalgebra::Isometry3<f64>; WINDOW_LEN]>) {
         self.inner.set_window_poses(poses);
     }
+
+    fn set_motion_ahead(&mut self, ahead: Option<crate::model::MotionAhead>) -> bool {
+        self.inner.set_motion_ahead(ahead)
+    }
 }
 
 #[cfg(test)]

@@ -237,7 +237,7 @@ struct TfPoses {
     buffer: TfBuffer,
 }
 
-/// Sweeps waiting for their pose at most, per lane.
+/// Sweeps (and, apart, forecast trigger stamps) waiting for their pose at most, per lane.
 pub const AWAITING_POSES: usize = 8;
 
 /// One input's engine and where its outputs go.
@@ -256,9 +256,10 @@ struct Served {
     newest_received: Option<Instant>,
     /// Sweeps waiting for their pose from `/tf`.
     awaiting: VecDeque<(Time, String)>,
-    /// Trigger stamps waiting for the sensor's pose there, at most [`AWAITING_POSES`] ...
+    /// Forecast: trigger stamps waiting for the sensor's pose there (in the newest sweep's frame), at most
+    /// [`AWAITING_POSES`].
     awaiting_triggers: VecDeque<(Time, String)>,
-    /// ... in the newest sweep's frame.
+    /// The newest sweep's frame: the sensor's.
     sensor_frame: Option<String>,
     /// Trigger stamps not yet answered and when they arrived, oldest first, at most [`TRIGGER_ARRIVALS_KEPT`].
     trigger_arrivals: VecDeque<(Time, Instant)>,
@@ -319,7 +320,8 @@ impl Served {
                 while self.trigger_arrivals.len() > TRIGGER_ARRIVALS_KEPT {
                     self.trigger_arrivals.pop_front();
                 }
-                if let Some(frame) = self.sensor_frame.clone() {
+                let forecast = self.engine.config().window.interval == crate::pipeline::Interval::Forecast;
+                if let Some(frame) = self.sensor_frame.clone().filter(|_| forecast) {
                     self.awaiting_triggers.push_back((stamp, frame));
                     while self.awaiting_triggers.len() > AWAITING_POSES {
                         self.awaiting_triggers.pop_front();
@@ -343,16 +345,16 @@ impl Served {
     fn resolve_poses(&mut self, tf: &Option<TfPoses>) {
         let Some(tf) = tf else { return };
         let (buffer, fixed, engine) = (&tf.buffer, tf.fixed_frame.as_str(), &mut self.engine);
-        let mut found = 0;
         let mut resolve = |(stamp, frame): &(Time, String)| match buffer.lookup(fixed, frame, *stamp) {
             Some(pose) => {
                 engine.accept_pose(*stamp, pose);
-                found += 1;
                 false
             }
             None => true,
         };
+        let waiting = self.awaiting.len();
         self.awaiting.retain(&mut resolve);
+        let found = (waiting - self.awaiting.len()) as u64;
         self.awaiting_triggers.retain(&mut resolve);
         let refused = buffer.refused();
         self.shared.update(|s| {

@@ -576,8 +576,10 @@ def camera(args):
             stamp = ns(sample.header.stamp)
             if sweeps and stamp == sweeps[-1]:
                 continue
-            if sweeps and stamp < sweeps[-1]:
+            if sweeps and stamp < sweeps[-1] - 10**9:
                 pending = []   # a looped player started over: the old pass's triggers are not asked any more
+            elif sweeps and stamp < sweeps[-1]:
+                continue       # a late sample (best effort)
             sweeps.append(stamp)
             last_cloud = now
             pending += [(now + k / args.rate, stamp + k * period_ns) for k in range(1, args.per_sweep + 1)]

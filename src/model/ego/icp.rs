@@ -41,6 +41,9 @@ settings! {
     }
 }
 
+/// The finest [`IcpConfig::min_points`] makes a voxel, as a share of the configured one.
+pub const MIN_POINTS_SHRINK: f32 = 0.25;
+
 /// The outcome of one registration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Registration {
@@ -136,8 +139,9 @@ impl PointToPlaneIcp {
     pub fn new(target: &[[f32; 3]], mut config: IcpConfig) -> Self {
         let mut points = downsample(target, config.voxel);
         if points.len() < config.min_points && !points.is_empty() {
-            // A ring's samples number about its length over the voxel: the voxel that keeps `min_points`.
-            config.voxel *= points.len() as f32 / config.min_points as f32;
+            // A ring's samples number about its length over the voxel: the voxel that keeps `min_points`, at
+            // most four times finer (a compact sweep, all in a few voxels, is not kept whole).
+            config.voxel *= (points.len() as f32 / config.min_points as f32).max(MIN_POINTS_SHRINK);
             points = downsample(target, config.voxel);
         }
         let tree = NearestNeighbors::new(&points);
@@ -166,7 +170,7 @@ impl PointToPlaneIcp {
         self.register_downsampled(&downsample(source, self.config.voxel), initial)
     }
 
-    /// [`PointToPlaneIcp::register`] for a source already downsampled at the configured voxel.
+    /// [`PointToPlaneIcp::register`] for a source already downsampled at the target's voxel ([`Self::voxel`]).
     pub fn register_downsampled(&self, source: &[[f32; 3]], initial: Isometry3<f64>) -> Registration {
         let mut pose = initial;
         let mut last = (0.0, 0.0);
@@ -290,6 +294,34 @@ mod tests {
             }
         }
         pts
+    }
+
+    #[test]
+    fn a_sweep_of_few_points_is_downsampled_finer_down_to_a_quarter_of_the_voxel() {
+        // Eight rings of 360 points (1° apart) at 10 m: at 2 m voxels a ring keeps about 31 voxels.
+        let rings: Vec<[f32; 3]> = (0..8)
+            .flat_map(|ring| {
+                (0..360).map(move |k| {
+                    let (az, z) = ((k as f32).to_radians(), -1.0 + 0.3 * ring as f32);
+                    [10.0 * az.cos(), 10.0 * az.sin(), z]
+                })
+            })
+            .collect();
+        let at = |voxel: f32, min_points: usize| {
+            let icp = PointToPlaneIcp::new(&rings, IcpConfig { voxel, min_points, ..Default::default() });
+            (icp.voxel(), icp.points().len())
+        };
+        let (voxel, coarse) = at(2.0, 0);
+        assert_eq!(voxel, 2.0, "min_points 0: the configured voxel");
+        let (finer, kept) = at(2.0, 2 * coarse);
+        assert!((finer - 1.0).abs() < 0.05, "twice the points: half the voxel, {finer}");
+        assert!(kept as f32 > 1.6 * coarse as f32, "{kept} points against {coarse}");
+        let (finest, _) = at(2.0, 100 * coarse);
+        assert_eq!(finest, 2.0 * MIN_POINTS_SHRINK, "at most four times finer");
+        // Enough points already: unchanged; one point: no change worth making, and no panic.
+        assert_eq!(at(2.0, coarse / 2).0, 2.0);
+        let lone = PointToPlaneIcp::new(&rings[..1], IcpConfig { voxel: 2.0, min_points: 300, ..Default::default() });
+        assert_eq!(lone.points().len(), 1);
     }
 
     #[test]

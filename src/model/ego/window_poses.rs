@@ -79,9 +79,10 @@ impl EgoMotion {
     }
 
     /// Sets the sensor's motion from the fitted window's newest sweep to a stamp after it (`/tf`): the pose
-    /// [`Self::pose_at`] gives at that stamp.
-    pub fn set_ahead(&mut self, ahead: Option<MotionAhead>) {
+    /// [`Self::pose_at`] gives at that stamp. Returns whether it is used (not with ego-motion off).
+    pub fn set_ahead(&mut self, ahead: Option<MotionAhead>) -> bool {
         self.ahead = ahead;
+        self.config.enabled && ahead.is_some()
     }
 
     /// The sensor's pose at `stamp` in the first sweep's frame, given the window's `poses`: after the newest
