@@ -13,15 +13,12 @@ use nalgebra::Isometry3;
 
 use crate::cloud::Time;
 use crate::model::ego::interpolate;
-use crate::pipeline::upsampler::POSE_STAMP_TOLERANCE_NS;
+use crate::pipeline::upsampler::{POSE_JUMP_BACK_NS, POSE_STAMP_TOLERANCE_NS};
 
 /// Timed transforms kept per frame: 2 s of a 100 Hz odometry.
 pub const HISTORY_PER_FRAME: usize = 200;
 /// Frames kept at most; transforms of further frames are refused.
 pub const MAX_FRAMES: usize = 256;
-/// A timed transform this much older (ns) than its edge's newest starts the edge's history afresh: time jumped
-/// back (a looped bag, a restarted simulation).
-pub const JUMP_BACK_NS: i64 = 2_000_000_000;
 /// Edges climbed at most from a frame towards the fixed frame.
 pub const MAX_DEPTH: usize = 16;
 
@@ -104,9 +101,9 @@ impl TfBuffer {
             edge.history.push_back((stamp, pose));
             return;
         }
-        // A transform far older than the newest: time jumped back (a looped bag), and the old history would lie
-        // ahead of every lookup to come.
-        if edge.history.back().is_some_and(|(newest, _)| stamp.as_nanos() < newest.as_nanos() - JUMP_BACK_NS) {
+        // A transform far older than the newest ([`POSE_JUMP_BACK_NS`]): time jumped back (a looped bag), and
+        // the old history would lie ahead of every lookup to come.
+        if edge.history.back().is_some_and(|(newest, _)| stamp.as_nanos() < newest.as_nanos() - POSE_JUMP_BACK_NS) {
             edge.history.clear();
         }
         // In stamp order; a repeated stamp replaces its transform.
