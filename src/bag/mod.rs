@@ -40,5 +40,5 @@ pub use info::{summarize, BagSummary, CloudLayout, TopicSummary};
 pub use metadata::Storage;
 pub use reader::{BagMessage, BagReader, Messages, TopicInfo};
 pub use schema::MessageSchema;
-pub use tf::{pose_near, sensor_poses, Quaternion, TfMessage, Transform, TransformStamped, Vector3};
+pub use tf::{sensor_poses, Quaternion, TfMessage, Transform, TransformStamped, Vector3};
 pub use writer::BagWriter;

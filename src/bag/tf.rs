@@ -81,43 +81,8 @@ pub fn sensor_poses(
     Ok(poses)
 }
 
-/// The pose of `poses` (in stamp order, as [`sensor_poses`] gives them) nearest `stamp`, if one lies within
-/// the engine's tolerance ([`crate::pipeline::upsampler::POSE_STAMP_TOLERANCE_NS`]).
-pub fn pose_near(
-    poses: &[(crate::cloud::Time, nalgebra::Isometry3<f64>)],
-    stamp: crate::cloud::Time,
-) -> Option<(crate::cloud::Time, nalgebra::Isometry3<f64>)> {
-    let tolerance = crate::pipeline::upsampler::POSE_STAMP_TOLERANCE_NS;
-    let t = stamp.as_nanos();
-    let from = poses.partition_point(|(s, _)| s.as_nanos() < t - tolerance);
-    poses[from..]
-        .iter()
-        .take_while(|(s, _)| s.as_nanos() <= t + tolerance)
-        .min_by_key(|(s, _)| (s.as_nanos() - t).abs())
-        .copied()
-}
-
 /// `tf2_msgs/msg/TFMessage`, what `/tf` and `/tf_static` carry.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TfMessage {
     pub transforms: Vec<TransformStamped>,
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::cloud::Time;
-    use nalgebra::Isometry3;
-
-    #[test]
-    fn the_pose_nearest_a_stamp_within_a_millisecond() {
-        let poses: Vec<(Time, Isometry3<f64>)> =
-            (0..5).map(|k| (Time::from_nanos(k * 100_000_000), Isometry3::translation(k as f64, 0.0, 0.0))).collect();
-        let at = |ns: i64| pose_near(&poses, Time::from_nanos(ns)).map(|(t, p)| (t.as_nanos(), p.translation.x));
-        assert_eq!(at(200_000_400), Some((200_000_000, 2.0)));
-        assert_eq!(at(299_999_500), Some((300_000_000, 3.0)));
-        assert_eq!(at(250_000_000), None, "nothing within 1 ms");
-        assert_eq!(at(-5), Some((0, 0.0)));
-        assert_eq!(pose_near(&[], Time::from_nanos(0)), None);
-    }
 }

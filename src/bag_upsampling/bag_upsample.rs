@@ -21,9 +21,10 @@ use super::output_path::{complete_output, partial_path, prepare_output};
 use super::reorder::{Pending, ReorderBuffer};
 use super::report::{median_ms, BagUpsampleReport, Progress};
 use super::trigger::trigger_stamps;
-use crate::bag::{cdr, pose_near, sensor_poses, BagMessage, BagReader, BagWriter};
+use crate::bag::{cdr, sensor_poses, BagMessage, BagReader, BagWriter};
 use crate::cloud::{decode, encode};
 use crate::model::ModelError;
+use crate::pipeline::pose_history::pose_near;
 use crate::pipeline::{Output, OutputKind, Schedule, Upsampler};
 
 /// The message type `bag` upsamples.

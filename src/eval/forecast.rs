@@ -15,6 +15,7 @@ use super::{median, Sequence};
 use crate::cloud::{Cloud, Time};
 use crate::metrics::{ground_height, sweep_score, SweepScore};
 use crate::model::ModelKind;
+use crate::pipeline::pose_history::pose_near;
 use crate::pipeline::{Interval, OutputKind, Schedule, Upsampler, UpsamplerConfig};
 
 /// How to run the forecast protocol.
@@ -159,7 +160,7 @@ pub fn forecast(
     let mut forecasts: std::collections::HashMap<usize, (usize, Cloud, Cloud)> = Default::default();
     let mut posed = 0;
     for (n, &i) in inputs.iter().enumerate() {
-        if let Some((t, pose)) = crate::bag::pose_near(poses, frames[i].stamp) {
+        if let Some((t, pose)) = pose_near(poses, frames[i].stamp) {
             model.accept_pose(t, pose);
             ego.accept_pose(t, pose);
             posed += 1;
@@ -180,9 +181,7 @@ pub fn forecast(
         let mut answers = Vec::new();
         for engine in [&mut model, &mut ego] {
             for &j in &wanted {
-                if let Some((t, pose)) =
-                    options.tf_at_stamp.then(|| crate::bag::pose_near(poses, frames[j].stamp)).flatten()
-                {
+                if let Some((t, pose)) = options.tf_at_stamp.then(|| pose_near(poses, frames[j].stamp)).flatten() {
                     engine.accept_pose(t, pose);
                 }
                 engine.accept_trigger(frames[j].stamp);

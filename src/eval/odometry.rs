@@ -11,6 +11,7 @@ use serde::Serialize;
 use super::Sequence;
 use crate::cloud::Time;
 use crate::model::ego::EgoMotion;
+use crate::pipeline::pose_history::pose_near;
 use crate::pipeline::UpsamplerConfig;
 
 /// One registered pair of input sweeps.
@@ -79,8 +80,8 @@ pub fn odometry(
         for k in first..window_len {
             let (from, to) = (inputs[w + k - 1], inputs[w + k]);
             let step = window_poses[k - 1].inverse() * window_poses[k];
-            let reference = crate::bag::pose_near(poses, sequence.frames[from].stamp)
-                .zip(crate::bag::pose_near(poses, sequence.frames[to].stamp))
+            let reference = pose_near(poses, sequence.frames[from].stamp)
+                .zip(pose_near(poses, sequence.frames[to].stamp))
                 .map(|((_, a), (_, b))| a.inverse() * b);
             let per_scan = |v: f64| v / factor as f64;
             steps.push(OdometryStep {

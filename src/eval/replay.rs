@@ -19,6 +19,7 @@ use serde::Serialize;
 use super::{median, Sequence};
 use crate::cloud::Cloud;
 use crate::metrics::{ground_height, sweep_score, SweepScore};
+use crate::pipeline::pose_history::pose_near;
 use crate::pipeline::{OutputKind, Schedule, Upsampler, UpsamplerConfig};
 
 /// How to run the replay protocol.
@@ -135,7 +136,7 @@ pub fn replay(
     let mut fitted = 0;
     let mut posed = 0;
     for (done, &i) in inputs.iter().enumerate() {
-        if let Some((t, pose)) = crate::bag::pose_near(poses, frames[i].stamp) {
+        if let Some((t, pose)) = pose_near(poses, frames[i].stamp) {
             upsampler.accept_pose(t, pose);
             posed += 1;
         }

@@ -4,6 +4,7 @@
 pub mod config;
 pub mod param_table;
 pub mod params;
+pub mod pose_history;
 pub mod schedule;
 pub mod tf_buffer;
 pub mod upsampler;

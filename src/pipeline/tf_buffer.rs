@@ -3,17 +3,18 @@
 //!
 //! Each frame has one parent. A timed edge keeps its last [`HISTORY_PER_FRAME`] transforms and is interpolated
 //! between the two around the stamp (translation linearly, rotation by slerp), as tf2 does; a stamp outside the
-//! edge's history is answered only within [`crate::pipeline::upsampler::POSE_STAMP_TOLERANCE_NS`] of its ends
+//! edge's history is answered only within [`POSE_STAMP_TOLERANCE_NS`] of its ends
 //! (no extrapolation). At most [`MAX_FRAMES`] frames are kept (a peer inventing frame names cannot grow it), and a
 //! lookup climbs at most [`MAX_DEPTH`] edges (a loop in a peer's tree ends there).
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::HashMap;
 
 use nalgebra::Isometry3;
 
+use super::pose_history::PoseHistory;
+#[cfg(doc)]
+use super::pose_history::POSE_STAMP_TOLERANCE_NS;
 use crate::cloud::Time;
-use crate::model::ego::interpolate;
-use crate::pipeline::upsampler::{POSE_JUMP_BACK_NS, POSE_STAMP_TOLERANCE_NS};
 
 /// Timed transforms kept per frame: 2 s of a 100 Hz odometry.
 pub const HISTORY_PER_FRAME: usize = 200;
@@ -22,38 +23,25 @@ pub const MAX_FRAMES: usize = 256;
 /// Edges climbed at most from a frame towards the fixed frame.
 pub const MAX_DEPTH: usize = 16;
 
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct Edge {
     parent: String,
     /// Timeless (`/tf_static`): `history` holds one transform, valid at any stamp.
     fixed: bool,
-    /// Stamp order, newest last.
-    history: VecDeque<(Time, Isometry3<f64>)>,
+    history: PoseHistory,
 }
 
 impl Edge {
-    /// The child's pose in the parent at `stamp`.
+    fn new(parent: &str, fixed: bool) -> Self {
+        Self { parent: parent.to_string(), fixed, history: PoseHistory::new(if fixed { 1 } else { HISTORY_PER_FRAME }) }
+    }
+
+    /// The child's pose in the parent at `stamp` ([`PoseHistory::at`]; a fixed edge's at any stamp).
     fn at(&self, stamp: Time) -> Option<Isometry3<f64>> {
         if self.fixed {
-            return self.history.back().map(|(_, pose)| *pose);
-        }
-        let t = stamp.as_nanos();
-        let after = self.history.partition_point(|(s, _)| s.as_nanos() < t);
-        let near = |i: usize| {
-            self.history
-                .get(i)
-                .filter(|(s, _)| (s.as_nanos() - t).abs() <= POSE_STAMP_TOLERANCE_NS)
-                .map(|(_, pose)| *pose)
-        };
-        match (after.checked_sub(1).and_then(|i| self.history.get(i)), self.history.get(after)) {
-            (_, Some((s, pose))) if s.as_nanos() == t => Some(*pose),
-            (Some((s0, p0)), Some((s1, p1))) => {
-                let s = (t - s0.as_nanos()) as f64 / (s1.as_nanos() - s0.as_nanos()) as f64;
-                Some(interpolate(p0, p1, s))
-            }
-            (Some(_), None) => near(after - 1),
-            (None, Some(_)) => near(after),
-            (None, None) => None,
+            self.history.newest()
+        } else {
+            self.history.at(stamp)
         }
     }
 }
@@ -92,29 +80,16 @@ impl TfBuffer {
             self.refused += 1;
             return;
         }
-        let edge = self.edges.entry(child.to_string()).or_default();
+        let edge = self.edges.entry(child.to_string()).or_insert_with(|| Edge::new(parent, fixed));
         if edge.parent != parent || edge.fixed != fixed {
-            *edge = Edge { parent: parent.to_string(), fixed, history: VecDeque::new() };
+            *edge = Edge::new(parent, fixed);
         }
         if fixed {
             edge.history.clear();
-            edge.history.push_back((stamp, pose));
-            return;
         }
-        // A transform far older than the newest ([`POSE_JUMP_BACK_NS`]): time jumped back (a looped bag), and
-        // the old history would lie ahead of every lookup to come.
-        if edge.history.back().is_some_and(|(newest, _)| stamp.as_nanos() < newest.as_nanos() - POSE_JUMP_BACK_NS) {
-            edge.history.clear();
-        }
-        // In stamp order; a repeated stamp replaces its transform.
-        let at = edge.history.partition_point(|(s, _)| *s < stamp);
-        match edge.history.get_mut(at) {
-            Some(entry) if entry.0 == stamp => entry.1 = pose,
-            _ => edge.history.insert(at, (stamp, pose)),
-        }
-        while edge.history.len() > HISTORY_PER_FRAME {
-            edge.history.pop_front();
-        }
+        // In stamp order, bounded; a repeated stamp replaces its transform, and a transform far older than the
+        // newest (time jumped back: a looped bag) starts the history afresh.
+        edge.history.insert(stamp, pose);
     }
 
     /// The pose of `frame` in `fixed_frame` at `stamp`: the transforms from `frame` up its parents to

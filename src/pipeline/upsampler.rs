@@ -21,6 +21,9 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use super::config::UpsamplerConfig;
+use super::pose_history::PoseHistory;
+#[cfg(doc)]
+use super::pose_history::{POSE_JUMP_BACK_NS, POSE_STAMP_TOLERANCE_NS};
 use super::schedule::Schedule;
 use super::window::{Admission, Interval, SweepWindow};
 use crate::cloud::{Cloud, Time};
@@ -28,12 +31,6 @@ use crate::model::{ModelError, MotionAhead, SceneModel, FORECAST_REACH};
 
 /// Poses (`accept_pose`) kept for the windows to come.
 pub const KEPT_POSES: usize = 64;
-/// A pose counts as a sweep's when its stamp is this close (ns) to the sweep's.
-pub const POSE_STAMP_TOLERANCE_NS: i64 = 1_000_000;
-/// A pose this much older (ns) than the newest kept one means its stream jumped back in time (a looped bag, a
-/// restarted simulation): the poses start afresh. Kept, the old stream's would lie ahead of the new one's, push
-/// them out (the oldest go first) and be taken as poses to come.
-pub const POSE_JUMP_BACK_NS: i64 = 2_000_000_000;
 /// The default forecast horizon's allowance beyond one input period, as a share of it (sweeps jitter).
 pub const FORECAST_SLACK: f64 = 0.25;
 
@@ -108,7 +105,7 @@ pub struct Upsampler {
     /// Trigger stamps not yet served, in increasing order.
     triggers: VecDeque<Time>,
     /// Sensor poses in a fixed frame (`/tf`), in stamp order, at most [`KEPT_POSES`].
-    poses: VecDeque<(Time, nalgebra::Isometry3<f64>)>,
+    poses: PoseHistory,
     /// Whether a window has been fitted since the last reset (the first one fills the leading intervals).
     started: bool,
     last_output: Option<Time>,
@@ -132,7 +129,7 @@ impl Upsampler {
             ready: Vec::new(),
             originals: VecDeque::new(),
             triggers: VecDeque::new(),
-            poses: VecDeque::new(),
+            poses: PoseHistory::new(KEPT_POSES),
             started: false,
             last_output: None,
             stats: UpsamplerStats::default(),
@@ -255,30 +252,11 @@ impl Upsampler {
     /// by stamp; a second pose at a stamp replaces the first; one [`POSE_JUMP_BACK_NS`] older than the newest
     /// starts them afresh.
     pub fn accept_pose(&mut self, stamp: Time, pose: nalgebra::Isometry3<f64>) {
-        if self.poses.back().is_some_and(|(newest, _)| stamp.as_nanos() < newest.as_nanos() - POSE_JUMP_BACK_NS) {
-            self.poses.clear();
-        }
-        let at = self.poses.partition_point(|(s, _)| *s < stamp);
-        match self.poses.get_mut(at) {
-            Some(same) if same.0 == stamp => same.1 = pose,
-            _ => self.poses.insert(at, (stamp, pose)),
-        }
-        while self.poses.len() > KEPT_POSES {
-            self.poses.pop_front();
-        }
-    }
-
-    /// The recorded pose nearest `stamp` within [`POSE_STAMP_TOLERANCE_NS`].
-    fn pose_near(&self, stamp: Time) -> Option<nalgebra::Isometry3<f64>> {
-        self.poses
-            .iter()
-            .filter(|(s, _)| (s.as_nanos() - stamp.as_nanos()).abs() <= POSE_STAMP_TOLERANCE_NS)
-            .min_by_key(|(s, _)| (s.as_nanos() - stamp.as_nanos()).abs())
-            .map(|(_, p)| *p)
+        self.poses.insert(stamp, pose);
     }
 
     /// Forecast: the sensor's motion from the fitted window's newest sweep to `stamp`, where the recorded poses
-    /// know both ends — one at the newest sweep, and one at `stamp` or two around it (interpolated on SE(3)).
+    /// know both ends — one at the newest sweep, and one at `stamp` or two around it ([`PoseHistory::at`]).
     /// Never extrapolated, as a `/tf` lookup is not: beyond the newest pose the model continues the window's
     /// motion.
     fn motion_ahead(&self, stamp: Time) -> Option<MotionAhead> {
@@ -286,13 +264,8 @@ impl Upsampler {
         if stamp <= newest {
             return None;
         }
-        let at_newest = self.pose_near(newest)?;
-        let at_stamp = self.pose_near(stamp).or_else(|| {
-            let after = self.poses.partition_point(|(s, _)| *s <= stamp);
-            let (&(ta, a), &(tb, b)) = (self.poses.get(after.checked_sub(1)?)?, self.poses.get(after)?);
-            let s = (stamp.as_nanos() - ta.as_nanos()) as f64 / (tb.as_nanos() - ta.as_nanos()) as f64;
-            Some(crate::model::ego::interpolate(&a, &b, s))
-        })?;
+        let at_newest = self.poses.near(newest)?;
+        let at_stamp = self.poses.at(stamp)?;
         Some(MotionAhead { stamp, from_newest: at_newest.inverse() * at_stamp })
     }
 
@@ -301,7 +274,7 @@ impl Upsampler {
         if self.poses.is_empty() || window.len() != crate::model::WINDOW_LEN {
             return None;
         }
-        let found: Vec<_> = window.iter().filter_map(|c| self.pose_near(c.stamp)).collect();
+        let found: Vec<_> = window.iter().filter_map(|c| self.poses.near(c.stamp)).collect();
         (found.len() == window.len()).then(|| std::array::from_fn(|i| found[i]))
     }
 
