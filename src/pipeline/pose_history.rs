@@ -120,6 +120,7 @@ mod tests {
         assert_eq!(at(199_100_000), Some((200_000_000, 2.0)));
         assert_eq!(at(201_100_000), None);
         assert_eq!(at(450_000_000), None);
+        assert_eq!(at(201_000_000), Some((200_000_000, 2.0)), "the tolerance is inclusive");
         assert_eq!(at(299_999_500), Some((300_000_000, 3.0)));
         assert_eq!(at(250_000_000), None, "nothing within 1 ms");
         assert_eq!(at(-5), Some((0, 0.0)));
@@ -167,6 +168,9 @@ mod tests {
         assert_eq!(history.at(Time::from_nanos(2_000_500_000)), Some(x(1.0)));
         assert_eq!(history.at(ms(2500)), None);
         assert_eq!(history.at(ms(500)), None);
+        // Half a millisecond before the oldest: its own pose; half a millisecond after it, between two: interpolated.
+        assert_eq!(history.at(Time::from_nanos(999_500_000)), Some(x(0.0)));
+        assert!((history.at(Time::from_nanos(1_000_500_000)).unwrap().translation.x - 0.0005).abs() < 1e-12);
         assert_eq!(PoseHistory::new(4).at(ms(0)), None);
     }
 }

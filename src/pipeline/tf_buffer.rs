@@ -1,19 +1,16 @@
 //! A bounded transform buffer, as tf2 keeps one: the frames' tree from `/tf` (timed) and `/tf_static`
 //! (timeless) transforms, and the pose of one frame in another at a stamp.
 //!
-//! Each frame has one parent. A timed edge keeps its last [`HISTORY_PER_FRAME`] transforms and is interpolated
-//! between the two around the stamp (translation linearly, rotation by slerp), as tf2 does; a stamp outside the
-//! edge's history is answered only within [`POSE_STAMP_TOLERANCE_NS`] of its ends
-//! (no extrapolation). At most [`MAX_FRAMES`] frames are kept (a peer inventing frame names cannot grow it), and a
-//! lookup climbs at most [`MAX_DEPTH`] edges (a loop in a peer's tree ends there).
+//! Each frame has one parent. A timed edge keeps its last [`HISTORY_PER_FRAME`] transforms and is interpolated on
+//! SE(3) between the two around the stamp; a stamp outside the edge's history is answered only near its ends, no
+//! extrapolation ([`PoseHistory::at`]). At most [`MAX_FRAMES`] frames are kept (a peer inventing frame names cannot
+//! grow it), and a lookup climbs at most [`MAX_DEPTH`] edges (a loop in a peer's tree ends there).
 
 use std::collections::HashMap;
 
 use nalgebra::Isometry3;
 
 use super::pose_history::PoseHistory;
-#[cfg(doc)]
-use super::pose_history::POSE_STAMP_TOLERANCE_NS;
 use crate::cloud::Time;
 
 /// Timed transforms kept per frame: 2 s of a 100 Hz odometry.
@@ -84,6 +81,7 @@ impl TfBuffer {
         if edge.parent != parent || edge.fixed != fixed {
             *edge = Edge::new(parent, fixed);
         }
+        // A static transform replaces the last one, whatever its stamp.
         if fixed {
             edge.history.clear();
         }

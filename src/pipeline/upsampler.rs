@@ -22,8 +22,6 @@ use std::time::Duration;
 
 use super::config::UpsamplerConfig;
 use super::pose_history::PoseHistory;
-#[cfg(doc)]
-use super::pose_history::{POSE_JUMP_BACK_NS, POSE_STAMP_TOLERANCE_NS};
 use super::schedule::Schedule;
 use super::window::{Admission, Interval, SweepWindow};
 use crate::cloud::{Cloud, Time};
@@ -246,11 +244,10 @@ impl Upsampler {
     }
 
     /// Records the sensor's pose in a fixed frame at `stamp` (from `/tf`). A window whose four sweeps all have a
-    /// pose within [`POSE_STAMP_TOLERANCE_NS`] of their stamps is fitted with those poses instead of registering
-    /// its sweeps (models that compensate ego-motion; others ignore them). A forecast at a stamp the poses
-    /// reach moves the sensor as they say ([`Self::motion_ahead`]). At most [`KEPT_POSES`] are kept, the newest
-    /// by stamp; a second pose at a stamp replaces the first; one [`POSE_JUMP_BACK_NS`] older than the newest
-    /// starts them afresh.
+    /// pose near their stamps ([`PoseHistory::near`]) is fitted with those poses instead of registering its
+    /// sweeps (models that compensate ego-motion; others ignore them). A forecast at a stamp the poses reach
+    /// moves the sensor as they say ([`Self::motion_ahead`]). At most [`KEPT_POSES`] are kept, as
+    /// [`PoseHistory::insert`] keeps them.
     pub fn accept_pose(&mut self, stamp: Time, pose: nalgebra::Isometry3<f64>) {
         self.poses.insert(stamp, pose);
     }
