@@ -166,16 +166,18 @@ fn with_setting(path: &str, name: &str, value: serde_norway::Value) -> String {
     serde_norway::to_string(&doc).unwrap()
 }
 
-/// Runs the replay protocol (factor 2) on `bag`'s `topic` with the params file `config`, over the first
-/// `intervals` withheld sweeps, and returns its JSON report.
+/// Runs the replay protocol (every `factor`-th sweep in) on `bag`'s `topic` with the params file `config`, over
+/// the first `intervals` withheld sweeps, and returns its JSON report.
 fn replay(
     bag: &std::path::Path,
     topic: &str,
     config: &str,
+    factor: u32,
     intervals: usize,
     json: &std::path::Path,
 ) -> serde_json::Value {
     let (bag, json_path, intervals) = (bag.to_str().unwrap(), json.to_str().unwrap(), intervals.to_string());
+    let factor = factor.to_string();
     let output = common::lidar_upsampler(&[
         "eval",
         "--bag",
@@ -185,7 +187,7 @@ fn replay(
         "--protocol",
         "replay",
         "--factor",
-        "2",
+        &factor,
         "--config",
         config,
         "--intervals",
@@ -197,20 +199,21 @@ fn replay(
     serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap()
 }
 
-/// The replay reports of `config` as it is and with its setting `name` set to `value` ([`with_setting`]), over the
-/// first `intervals` withheld sweeps of the shared bag `bag`'s `topic`.
+/// The replay reports (every `factor`-th sweep in) of `config` as it is and with its setting `name` set to `value`
+/// ([`with_setting`]), over the first `intervals` withheld sweeps of the shared bag `bag`'s `topic`.
 fn as_is_and_with(
     bag: &str,
     topic: &str,
     config: &str,
     (name, value): (&str, serde_norway::Value),
+    factor: u32,
     intervals: usize,
 ) -> (serde_json::Value, serde_json::Value) {
     let dir = tempfile::tempdir().unwrap();
     let bag = common::data(bag);
     let changed = dir.path().join("changed.yaml");
     std::fs::write(&changed, with_setting(config, name, value)).unwrap();
-    let run = |config: &str, name: &str| replay(&bag, topic, config, intervals, &dir.path().join(name));
+    let run = |config: &str, name: &str| replay(&bag, topic, config, factor, intervals, &dir.path().join(name));
     let reports = (run(config, "as_is.json"), run(changed.to_str().unwrap(), "changed.json"));
     assert_eq!(reports.0["per_interval"].as_array().unwrap().len(), intervals);
     assert_eq!(reports.1["per_interval"].as_array().unwrap().len(), intervals);
@@ -225,7 +228,7 @@ fn with_and_without(
     enabled: &str,
     intervals: usize,
 ) -> (serde_json::Value, serde_json::Value) {
-    as_is_and_with(bag, topic, config, (enabled, false.into()), intervals)
+    as_is_and_with(bag, topic, config, (enabled, false.into()), 2, intervals)
 }
 
 /// The ground re-cast (`src/model/assembly/ground_rays.rs`) on a raw scan: KITTI-360's Velodyne sweeps, every other one
@@ -319,7 +322,7 @@ fn the_far_field_is_rendered_along_the_sensors_rays_on_pandaset() {
 #[test]
 fn sparse_rings_are_drawn_along_the_sensors_rays_on_kitti_16_beams() {
     let never = ("assembly.sparse_ring_gap", 180.0.into());
-    let (sparse, dense) = as_is_and_with("kitti360-3000-16", "/velodyne_points", "config/realtime.yaml", never, 12);
+    let (sparse, dense) = as_is_and_with("kitti360-3000-16", "/velodyne_points", "config/realtime.yaml", never, 2, 12);
     let (a, b) = (sparse["per_interval"].as_array().unwrap(), dense["per_interval"].as_array().unwrap());
     let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
     for (x, y) in a.iter().zip(b) {
@@ -353,7 +356,7 @@ fn sparse_rings_are_drawn_along_the_sensors_rays_on_kitti_16_beams() {
 #[test]
 fn an_8_beam_sensors_sweeps_beat_copying_either_neighbour() {
     let never = ("assembly.sparse_ring_gap", 180.0.into());
-    let (sparse, dense) = as_is_and_with("ouster-os0-8", "/os_cloud_node/points", "config/realtime.yaml", never, 4);
+    let (sparse, dense) = as_is_and_with("ouster-os0-8", "/os_cloud_node/points", "config/realtime.yaml", never, 2, 4);
     let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
     for x in sparse["per_interval"].as_array().unwrap() {
         eprintln!("interval {}: F {} (neighbours {}, {})", x["truth_index"], x["f10"], x["f10_prev"], x["f10_next"]);
@@ -367,6 +370,32 @@ fn an_8_beam_sensors_sweeps_beat_copying_either_neighbour() {
     assert!(f > f_dense + 0.006, "F {f_dense} drawn dense → {f}");
 }
 
+/// The 8-beam OS0-8 with two of every three sweeps withheld (×3: 0.1 s from the nearer input, 0.65 m of motion),
+/// `realtime.yaml` as shipped, over the whole bag: the sweeps beat copying the nearer input (`model: nearest`) by
+/// more than 0.05 on the F-score and lower its CD. Without the ground read by firing column
+/// (`assembly.ground_rays.columns` off) the F-score is more than 0.02 lower: the third ground ring (12° down, 5–6 m
+/// out) keeps its range only where its cell's 3 × 3 block holds a plane, and elsewhere is moved off the ring the
+/// sensor draws at t (docs/design.md, "Assembly").
+#[test]
+fn an_8_beam_sensors_ground_is_read_by_column_with_two_sweeps_in_three_withheld() {
+    let columns_off = ("assembly.ground_rays.columns", false.into());
+    let config = "config/realtime.yaml";
+    let (with, without) = as_is_and_with("ouster-os0-8", "/os_cloud_node/points", config, columns_off, 3, 6);
+    let dir = tempfile::tempdir().unwrap();
+    let copying = dir.path().join("nearest.yaml");
+    std::fs::write(&copying, with_setting(config, "model", "nearest".into())).unwrap();
+    let bag = common::data("ouster-os0-8");
+    let copy = replay(&bag, "/os_cloud_node/points", copying.to_str().unwrap(), 3, 6, &dir.path().join("copy.json"));
+    assert_eq!(copy["model"], "nearest");
+    let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
+    let (f, f_copy, f_without) = (value(&with, "f10_mean"), value(&copy, "f10_mean"), value(&without, "f10_mean"));
+    eprintln!("F {f} (copying {f_copy}, without columns {f_without})");
+    assert!(f > f_copy + 0.05, "F {f} against copying's {f_copy}");
+    assert!(f > f_without + 0.02, "F {f_without} without the columns → {f}");
+    let (cd, cd_copy) = (value(&with, "cd_mean"), value(&copy, "cd_mean"));
+    assert!(cd < cd_copy, "CD {cd} against copying's {cd_copy}");
+}
+
 /// The blend towards the weighted mean of the other sweep's 3 nearest points (`src/model/assembly/blend.rs`) in the rigid
 /// default, against its nearest point alone, on PandaSet at 5 Hz (all 19 withheld sweeps). Once the ego car
 /// drives (withheld sweeps 25–37) the two sweeps sample each surface at different spots, and a point moved
@@ -377,7 +406,7 @@ fn the_blend_moves_towards_the_other_sweeps_surface_not_one_sample_on_pandaset()
     let defaults = lidar_upsampler::model::ModelSettings::default();
     assert_eq!(defaults.assembly.blend.neighbors, 3, "the default blends towards 3 neighbours");
     let one = ("assembly.blend.neighbors", 1.into());
-    let (three, nearest) = as_is_and_with("pandaset-002", "/pandar64/points", "config/default.yaml", one, 19);
+    let (three, nearest) = as_is_and_with("pandaset-002", "/pandar64/points", "config/default.yaml", one, 2, 19);
     let (a, b) = (three["per_interval"].as_array().unwrap(), nearest["per_interval"].as_array().unwrap());
     let value = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
     for (x, y) in a.iter().zip(b) {

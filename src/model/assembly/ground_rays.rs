@@ -1,5 +1,6 @@
 //! Ground rays: the ground points of a synthetic sweep re-cast along the sensor's own rays onto the ground at t
-//! (where the rings lie far apart, or in a forecast, kept at their own ranges: [`keep_own_ground`]).
+//! (where the rings lie far apart, or in a forecast, kept at their own ranges: [`keep_own_ground`]; between two
+//! sparse sweeps the ground is read by firing column too, [`super::ground_columns`]).
 //!
 //! A spinning LiDAR draws its ground rings at fixed distances from itself: ring radius is set by the beam's
 //! elevation and the sensor's height. Moving a real sweep rigidly to the pose at t moves its rings with it, half
@@ -53,10 +54,14 @@ settings! {
         /// Largest RMS residual of a plane that is still ground.
         pub max_residual: f32 = 0.05 => above(0.0, 10.0).unit("m").advanced(),
         /// Smallest sine of the angle between a ray and the ground it meets (at grazing incidence a centimetre
-        /// of plane error is metres of range).
+        /// of plane error is metres of range); between two sparse sweeps, also the least sine a ground ray that
+        /// keeps its own range dips below the horizontal.
         pub min_incidence: f32 = 0.1 => above(0.0, 1.0).advanced(),
         /// Farthest a re-cast point may land from where it was.
         pub max_shift: f32 = 2.0 => above(0.0, 100.0).unit("m").advanced(),
+        /// Sparse rings, between two sweeps: a point on the ground its firing column shows keeps its own range
+        /// too, not only one on its cell's plane (docs/design.md, "Assembly").
+        pub columns: bool = true => switch().advanced(),
     }
 }
 
@@ -69,7 +74,7 @@ pub struct Plane {
 }
 
 impl Plane {
-    fn height(&self, x: f64, y: f64) -> f64 {
+    pub fn height(&self, x: f64, y: f64) -> f64 {
         self.a * x + self.b * y + self.c
     }
 
@@ -110,6 +115,8 @@ pub struct GroundPlanes {
     half: i32,
     /// Row-major, `2·half` cells a side.
     planes: Vec<Option<Plane>>,
+    /// The whole sweep's ground plane ([`sweep_plane`]).
+    sweep: Option<Plane>,
 }
 
 impl GroundPlanes {
@@ -122,7 +129,7 @@ impl GroundPlanes {
     pub fn fit_parts(parts: &[&[[f32; 3]]], config: &GroundRaysConfig) -> Self {
         let inverse = 1.0 / config.cell;
         let half = (GRID_HALF_SPAN * inverse).ceil() as i32;
-        let mut grid = Self { inverse, half, planes: Vec::new() };
+        let mut grid = Self { inverse, half, planes: Vec::new(), sweep: None };
         let cells = grid.side() * grid.side();
         let cell_of: Vec<Vec<u32>> = parts
             .iter()
@@ -144,7 +151,8 @@ impl GroundPlanes {
                 add(&mut sums[c as usize], &moments_of(p.map(|v| v as f64)));
             }
         }
-        let slope = sweep_slope(sums.iter().filter(|m| m[0] > 0.0));
+        grid.sweep = sweep_plane(sums.iter().filter(|m| m[0] > 0.0));
+        let slope = grid.sweep.map_or((0.0, 0.0), |p| (p.a, p.b));
         let max_r2 = (config.max_residual as f64).powi(2);
         let side = grid.side() as i32;
         grid.planes = (0..cells)
@@ -186,6 +194,11 @@ impl GroundPlanes {
     /// The plane of the cell that holds (x, y).
     pub fn at(&self, x: f64, y: f64) -> Option<&Plane> {
         self.planes.get(self.cell(x as f32, y as f32)?)?.as_ref()
+    }
+
+    /// The plane fitted to the ground of every cell at once (its slope is the cells' prior).
+    pub fn sweep_plane(&self) -> Option<&Plane> {
+        self.sweep.as_ref()
     }
 
     /// How many cells have a ground plane.
@@ -249,6 +262,18 @@ pub fn recast_ground(
     GroundPlanes::fit_parts(&[points, &other_at_t], config).recast(points, rays, config)
 }
 
+/// Which of a sweep's points keep their own ranges as its ground ([`keep_own_ground`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OwnGround {
+    /// Those on their cell's plane: the forecast's rule, where a point left out is only moved by the motion
+    /// continued, with nothing later to draw it onto.
+    Cells,
+    /// Between two sparse sweeps: those on their cell's plane or (with `columns`) on their firing column's ground,
+    /// whose rays dip below the horizontal by at least `min_incidence` (its sine). The rest is drawn onto the
+    /// scene at t as every other point is.
+    Steep,
+}
+
 /// The ground of a sparse sweep at t: each point of `rays` (the nearer sweep in its own frame) that lies on the
 /// ground that sweep shows keeps its own position in `points` (the sensor frame at t, one per ray). Returns which
 /// did.
@@ -260,28 +285,48 @@ pub fn recast_ground(
 /// its motion: that range is the best the sweep knows, and no pose error can move it. The ground is the sweep's
 /// own, fitted in its own frame as [`GroundPlanes::fit`] does; a wall's lowest ring, alone at its height in its
 /// cells, passes for ground there and keeps its range too.
-pub fn keep_own_ground(points: &mut [[f32; 3]], rays: &[[f32; 3]], config: &GroundRaysConfig) -> Vec<bool> {
+///
+/// [`OwnGround::Steep`] reads the ground by firing column as well ([`super::ground_columns`]): where the rings lie
+/// metres apart a cell's block mixes one ground ring with returns at other heights and holds no plane. And it
+/// keeps only rays that meet level ground at least as steeply as the re-cast's `min_incidence`: along a ray
+/// dipping by an angle δ a change of the sensor's attitude by ε moves the ground's range by about ε / δ of it (at
+/// the 0.1 gate, δ ≈ 5.7°: 1.7 % of the range per 0.1°), so a grazing ray's own range is worth less than the
+/// scene at t drawn from both sweeps.
+pub fn keep_own_ground(
+    points: &mut [[f32; 3]],
+    rays: &[[f32; 3]],
+    config: &GroundRaysConfig,
+    rule: OwnGround,
+) -> Vec<bool> {
     let own = GroundPlanes::fit(rays, config);
     let band = config.band as f64;
+    let by_column = (rule == OwnGround::Steep && config.columns)
+        .then(|| super::ground_columns::ground_by_columns(rays, own.sweep_plane()));
+    let min_dip = match rule {
+        OwnGround::Cells => f64::NEG_INFINITY,
+        OwnGround::Steep => config.min_incidence as f64,
+    };
     points
         .par_iter_mut()
         .zip(rays.par_iter())
-        .map(|(point, ray)| {
+        .enumerate()
+        .map(|(i, (point, ray))| {
             let (x, y, z) = (ray[0] as f64, ray[1] as f64, ray[2] as f64);
-            match own.at(x, y) {
-                Some(plane) if (z - plane.height(x, y)).abs() <= band => {
-                    *point = *ray;
-                    true
-                }
-                _ => false,
+            let on_cell = own.at(x, y).is_some_and(|plane| (z - plane.height(x, y)).abs() <= band);
+            let on_column = by_column.as_ref().is_some_and(|ground| ground[i]);
+            let steep = -z >= min_dip * (x * x + y * y + z * z).sqrt();
+            let keep = (on_cell || on_column) && steep;
+            if keep {
+                *point = *ray;
             }
+            keep
         })
         .collect()
 }
 
-/// The sweep's overall ground slope (a, b): a plane fitted to the candidates of all cells, refitted four times to
-/// the cells whose mean lies within 0.3 m of it; (0, 0) when there are too few.
-fn sweep_slope<'a>(cells: impl Iterator<Item = &'a Moments> + Clone) -> (f64, f64) {
+/// The sweep's ground plane: fitted to the candidates of all cells, refitted four times to the cells whose mean
+/// lies within 0.3 m of it; `None` when there are too few.
+fn sweep_plane<'a>(cells: impl Iterator<Item = &'a Moments> + Clone) -> Option<Plane> {
     let mut plane = None::<Plane>;
     for _ in 0..4 {
         let mut m = [0.0; 10];
@@ -296,7 +341,7 @@ fn sweep_slope<'a>(cells: impl Iterator<Item = &'a Moments> + Clone) -> (f64, f6
             None => break,
         }
     }
-    plane.map_or((0.0, 0.0), |p| (p.a, p.b))
+    plane
 }
 
 /// The least-squares plane of a block's moments with the slope pulled towards `prior` ([`SLOPE_PRIOR`]); `None`
@@ -403,6 +448,53 @@ mod tests {
         let mut points = wall.clone();
         assert!(planes.recast(&mut points, &wall, &config).iter().all(|&r| !r));
         assert_eq!(points, wall);
+    }
+
+    #[test]
+    fn between_two_sparse_sweeps_the_ground_is_read_by_column_and_grazing_rays_are_left_to_the_scene() {
+        // An 8-beam sensor 1.5 m up: ground rings 34°, 24°, 12° and 3° down (2.2, 3.4, 7.1 and 28.6 m out), and a
+        // car's side 7.5 m out over half a radian of azimuth, 0.3–1.2 m up, beside the 7.1 m ring.
+        let beams: Vec<f32> = [34.0f32, 24.0, 12.0, 3.0].iter().map(|e| e.to_radians()).collect();
+        let mut rays = rings(1.5, &beams, 0.01);
+        let ring_12 = |p: &[f32; 3]| (p[0].hypot(p[1]) - 1.5 / 12f32.to_radians().tan()).abs() < 1e-3;
+        let beside = |p: &[f32; 3]| ring_12(p) && (0.0..0.5).contains(&p[1].atan2(p[0]));
+        let side = (0..50).flat_map(|a| (0..10).map(move |k| (0.01 * a as f32, -1.2 + 0.1 * k as f32)));
+        rays.extend(side.map(|(a, z)| [7.5 * a.cos(), 7.5 * a.sin(), z]));
+        // The sweep moved to t: 0.3 m along x. A point kept as ground is back on its ray.
+        let moved: Vec<[f32; 3]> = rays.iter().map(|p| [p[0] - 0.3, p[1], p[2]]).collect();
+        let keep = |rule, config: &GroundRaysConfig| {
+            let mut points = moved.clone();
+            let kept = keep_own_ground(&mut points, &rays, config, rule);
+            assert!(kept
+                .iter()
+                .zip(&points)
+                .zip(rays.iter().zip(&moved))
+                .all(|((&k, p), (r, m))| p == if k { r } else { m }));
+            kept
+        };
+        let count = |kept: &[bool], of: &dyn Fn(&[f32; 3]) -> bool| {
+            rays.iter().zip(kept).filter(|(p, _)| of(p)).fold((0, 0), |(k, n), (_, &kept)| (k + kept as usize, n + 1))
+        };
+        let config = GroundRaysConfig::default();
+        let car = |p: &[f32; 3]| (p[0].hypot(p[1]) - 7.5).abs() < 1e-3;
+        let far = |p: &[f32; 3]| p[0].hypot(p[1]) > 20.0;
+        // The cells: where a block holds the ring beside the car's side, it holds no plane.
+        let cells = keep(OwnGround::Cells, &config);
+        let (kept, of) = count(&cells, &beside);
+        assert!(of >= 50 && kept < of / 2, "{kept} of {of} ring points beside the car kept by the cells");
+        assert_eq!(count(&cells, &car).0, 0, "the car's side is not ground");
+        assert!(count(&cells, &far).0 > 0, "the cells keep the grazing ring where it has planes");
+        // Between two sweeps: every point of the three steep rings keeps its range, by cell or by column; the car's
+        // side and the grazing ring (3° down: under the 0.1 incidence gate) are left to the scene at t.
+        let steep = keep(OwnGround::Steep, &config);
+        let near_rings = |p: &[f32; 3]| p[2] == -1.5 && p[0].hypot(p[1]) < 10.0;
+        let (kept, of) = count(&steep, &near_rings);
+        assert!(of > 1800 && kept == of, "{kept} of {of} points of the steep rings kept");
+        assert_eq!(count(&steep, &car).0, 0);
+        assert_eq!(count(&steep, &far).0, 0);
+        // Without the columns, the ring beside the car is read by the cells alone.
+        let no_columns = keep(OwnGround::Steep, &GroundRaysConfig { columns: false, ..config });
+        assert_eq!(count(&no_columns, &beside), count(&cells, &beside));
     }
 
     #[test]

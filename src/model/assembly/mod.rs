@@ -7,7 +7,8 @@
 //!    sweeps at t (a ray whose rendered point lies far from its moved one keeps the moved point); with
 //!    `render.min_range` 0, every ray of every sweep, dropping those that meet nothing;
 //! 2. [`ground_rays`] — the ground points re-cast along their rays onto the ground the two sweeps show at t; on a
-//!    sweep whose rings lie far apart, and in a forecast (nothing later to blend towards), kept at their own ranges;
+//!    sweep whose rings lie far apart, and in a forecast (nothing later to blend towards), kept at their own ranges
+//!    (between two sparse sweeps, read by firing column too: [`ground_columns`]);
 //! 3. [`blend`] — every other point moved towards the other sweep's surface by that sweep's share of the time;
 //! 4. the points a later stage placed (the moving objects, computed beside steps 2–3);
 //! 5. [`output`] — the real sweep's layout, fields and per-point times, with the geometric fields (range, beam
@@ -18,6 +19,7 @@
 
 pub mod beams;
 pub mod blend;
+pub mod ground_columns;
 pub mod ground_rays;
 pub mod outliers;
 pub mod output;
@@ -25,7 +27,7 @@ pub mod render;
 pub mod ring_gap;
 
 pub use blend::BlendConfig;
-pub use ground_rays::GroundRaysConfig;
+pub use ground_rays::{GroundRaysConfig, OwnGround};
 pub use outliers::OutlierConfig;
 pub use render::RenderConfig;
 
@@ -172,12 +174,20 @@ impl Assembler {
                 let mut xyz = xyz;
                 let on_ground = ground_rays.enabled.then(|| {
                     Stage::Ground.time(|| match (rings, &other) {
-                        (Rings::Sparse { .. }, _) => Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays)),
+                        (Rings::Sparse { .. }, _) => {
+                            // Between two sweeps the ground is read by column too and a grazing ray is drawn onto
+                            // the scene at t; a forecast keeps the cells' ground (docs/design.md, "Assembly").
+                            let rule = match &other {
+                                Some(o) if o.weight > 0.0 => OwnGround::Steep,
+                                _ => OwnGround::Cells,
+                            };
+                            Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, rule))
+                        }
                         // Nothing later to blend towards (a forecast): the planes at t would come from the sweep
                         // before, moved twice as far, and on level ground the sensor draws its rings where it drew
                         // them; the sweep keeps its own ground, as a sparse one does (docs/design.md, "Forecast").
                         (Rings::Dense, Some(o)) if o.weight == 0.0 => {
-                            Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays))
+                            Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, OwnGround::Cells))
                         }
                         (Rings::Dense, Some(o)) => {
                             Some(ground_rays::recast_ground(&mut xyz, rays, o.points, &o.to_sensor, ground_rays))
