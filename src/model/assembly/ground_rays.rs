@@ -302,10 +302,7 @@ pub fn keep_own_ground(
     let band = config.band as f64;
     let by_column = (rule == OwnGround::Steep && config.columns)
         .then(|| super::ground_columns::ground_by_columns(rays, own.sweep_plane()));
-    let min_dip = match rule {
-        OwnGround::Cells => f64::NEG_INFINITY,
-        OwnGround::Steep => config.min_incidence as f64,
-    };
+    let min_incidence = config.min_incidence as f64;
     points
         .par_iter_mut()
         .zip(rays.par_iter())
@@ -314,8 +311,8 @@ pub fn keep_own_ground(
             let (x, y, z) = (ray[0] as f64, ray[1] as f64, ray[2] as f64);
             let on_cell = own.at(x, y).is_some_and(|plane| (z - plane.height(x, y)).abs() <= band);
             let on_column = by_column.as_ref().is_some_and(|ground| ground[i]);
-            let steep = -z >= min_dip * (x * x + y * y + z * z).sqrt();
-            let keep = (on_cell || on_column) && steep;
+            let steep = || -z >= min_incidence * (x * x + y * y + z * z).sqrt();
+            let keep = (on_cell || on_column) && (rule == OwnGround::Cells || steep());
             if keep {
                 *point = *ray;
             }
