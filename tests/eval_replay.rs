@@ -372,13 +372,13 @@ fn an_8_beam_sensors_sweeps_beat_copying_either_neighbour() {
 
 /// The 8-beam OS0-8 with two of every three sweeps withheld (×3: 0.1 s from the nearer input, 0.65 m of motion),
 /// `realtime.yaml` as shipped, over the whole bag: the sweeps beat copying the nearer input (`model: nearest`) by
-/// more than 0.05 on the F-score and lower its CD. Without the ground read by firing column
-/// (`assembly.ground_rays.columns` off) the F-score is more than 0.02 lower: the third ground ring (12° down, 5–6 m
-/// out) keeps its range only where its cell's 3 × 3 block holds a plane, and elsewhere is moved off the ring the
-/// sensor draws at t (docs/design.md, "Assembly").
+/// more than 0.05 on the F-score and lower its CD. Without the ground read by azimuth column
+/// (`assembly.ground_rays.by_column` off) the F-score is more than 0.02 lower: the third ground ring (12° down,
+/// 5–6 m out) keeps its range only where its cell's 3 × 3 block holds a plane, and elsewhere is moved off the ring
+/// the sensor draws at t (docs/design.md, "Assembly").
 #[test]
 fn an_8_beam_sensors_ground_is_read_by_column_with_two_sweeps_in_three_withheld() {
-    let columns_off = ("assembly.ground_rays.columns", false.into());
+    let columns_off = ("assembly.ground_rays.by_column", false.into());
     let config = "config/realtime.yaml";
     let (with, without) = as_is_and_with("ouster-os0-8", "/os_cloud_node/points", config, columns_off, 3, 6);
     let dir = tempfile::tempdir().unwrap();

@@ -1,14 +1,15 @@
-//! Ground by firing column: which of a sweep's points lie on the ground, read along each azimuth column of the
+//! Ground by azimuth column: which of a sweep's points lie on the ground, read along each azimuth column of the
 //! sweep from its lowest ray up.
 //!
-//! A spinning LiDAR fires its beams in columns, one azimuth and every elevation. Along a column the lowest rays
-//! meet the ground nearest the sensor, and the ground returns follow one another outwards at nearly the same
-//! height however far apart their rings land; a wall, a vehicle or a pole rises steeply from the last ground
-//! return below it. So each column ([`COLUMNS`] azimuth bins) is walked in order of elevation: a return is ground
-//! when it lies within [`MAX_SLOPE_DEG`] of the last ground return's height over the range between them (plus
-//! [`STEP`]: two returns of one ring at nearly the same range differ by their range noise), and the walk starts
-//! at the first return within [`ANCHOR_BAND`] of the sweep's ground plane. Returns in between that rise
-//! too steeply are not ground, and the walk goes on from the last ground return beneath them.
+//! A spinning LiDAR's beams sweep the same azimuths, one above the other. Along one azimuth the lowest rays meet
+//! the ground nearest the sensor, and the ground returns follow one another outwards at nearly the same height
+//! however far apart their rings land; a wall, a vehicle or a pole rises steeply from the last ground return
+//! below it. So each column of [`COLUMN_DEG`] (the render's [`SceneView`]) is walked in order of elevation: a
+//! return is ground when its height lies within [`MAX_SLOPE_DEG`] of the last ground return's over the range it
+//! lies beyond it, plus [`STEP`] (two returns of one ring at nearly the same range differ by their range noise;
+//! a return nearer than the last ground return gets the step alone). The walk starts at the first return within
+//! [`ANCHOR_BAND`] of the sweep's ground plane; a return that rises more is not ground, and the walk goes on past
+//! it from the last ground return.
 //!
 //! This reads the ground where a grid cell's plane cannot: on an 8-beam sensor the ground rings lie metres apart,
 //! and a cell's 3 × 3 block holds one ring beside returns at other heights (the lowest ring of a wall or a car
@@ -17,19 +18,20 @@
 //! "Assembly").
 
 use super::ground_rays::Plane;
+use super::render::SceneView;
 
-/// Azimuth bins of the walk (0.35° each): about one return per ring and bin on the shared sparse sensors, and
-/// the result is the same at 720 or 2048 bins.
-pub const COLUMNS: usize = 1024;
+/// Azimuth width (degrees) of a column: one or two returns per ring and column on the shared sparse sensors
+/// (docs/design.md, "Assembly", on how little the width matters).
+pub const COLUMN_DEG: f32 = 0.35;
 /// Steepest rise (degrees, over the range between them) from one ground return to the next along a column.
-pub const MAX_SLOPE_DEG: f64 = 4.0;
+pub const MAX_SLOPE_DEG: f32 = 4.0;
 /// Height (m) a ground return may differ from the last one beside the slope: range noise between returns of one
 /// ring at nearly the same range.
-pub const STEP: f64 = 0.05;
+pub const STEP: f32 = 0.05;
 /// Height (m) from the sweep's ground plane within which a column's first ground return lies.
 pub const ANCHOR_BAND: f64 = 0.3;
 /// Returns nearer than this (m, horizontally) are the sensor's own mount or noise, never ground.
-pub const MIN_RANGE: f64 = 0.5;
+pub const NEAREST_GROUND: f32 = 0.5;
 
 /// One flag per point of `points` (a sweep in its own frame): on the ground, walked along its column from the
 /// first return within [`ANCHOR_BAND`] of `sweep_ground`, the sweep's ground plane. Without that plane nothing
@@ -37,46 +39,24 @@ pub const MIN_RANGE: f64 = 0.5;
 pub fn ground_by_columns(points: &[[f32; 3]], sweep_ground: Option<&Plane>) -> Vec<bool> {
     let mut ground = vec![false; points.len()];
     let Some(plane) = sweep_ground else { return ground };
-    // The usable returns by column (a counting sort), each as (elevation's tangent, range, height, index).
-    let column_of = |p: &[f32; 3]| {
-        let range = p[0].hypot(p[1]);
-        (range.is_finite() && p[2].is_finite() && range >= MIN_RANGE as f32).then(|| {
-            let turn = (p[1].atan2(p[0]) + std::f32::consts::PI) / std::f32::consts::TAU;
-            ((turn * COLUMNS as f32) as usize).min(COLUMNS - 1)
-        })
-    };
-    let columns: Vec<Option<usize>> = points.iter().map(column_of).collect();
-    let mut start = vec![0usize; COLUMNS + 1];
-    for c in columns.iter().flatten() {
-        start[c + 1] += 1;
-    }
-    for c in 0..COLUMNS {
-        start[c + 1] += start[c];
-    }
-    let mut next = start.clone();
-    let mut returns = vec![(0.0f32, 0.0f32, 0.0f32, 0u32); start[COLUMNS]];
-    for (i, (p, c)) in points.iter().zip(&columns).enumerate() {
-        if let Some(c) = *c {
-            let range = p[0].hypot(p[1]);
-            returns[next[c]] = (p[2] / range, range, p[2], i as u32);
-            next[c] += 1;
-        }
-    }
-    let rise = MAX_SLOPE_DEG.to_radians().tan() as f32;
-    for c in 0..COLUMNS {
-        let column = &mut returns[start[c]..start[c + 1]];
-        column.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.3.cmp(&b.3)));
+    let view = SceneView::new(points, COLUMN_DEG);
+    let rise = MAX_SLOPE_DEG.to_radians().tan();
+    for c in 0..view.columns() {
         let mut last: Option<(f32, f32)> = None;
-        for &(_, range, z, i) in column.iter() {
+        for seen in view.column(c) {
+            let (range, z) = (seen.horizontal, seen.z);
+            if !(range.is_finite() && z.is_finite()) || range < NEAREST_GROUND {
+                continue;
+            }
             let is_ground = match last {
                 None => {
-                    let p = &points[i as usize];
+                    let p = &points[seen.index as usize];
                     (z as f64 - plane.height(p[0] as f64, p[1] as f64)).abs() <= ANCHOR_BAND
                 }
-                Some((last_range, last_z)) => (z - last_z).abs() <= rise * (range - last_range).abs() + STEP as f32,
+                Some((last_range, last_z)) => (z - last_z).abs() <= rise * (range - last_range).max(0.0) + STEP,
             };
             if is_ground {
-                ground[i as usize] = true;
+                ground[seen.index as usize] = true;
                 last = Some((range, z));
             }
         }
@@ -116,14 +96,27 @@ mod tests {
     }
 
     #[test]
-    fn the_ground_beyond_an_object_is_ground_again() {
+    fn the_ground_beyond_an_object_is_ground_again_and_nothing_nearer_than_the_ground_seen_is() {
         // A return 0.8 m up, 3 m out, between the ground returns at 2.2 and 7.1 m: no ground; the one beyond it is.
-        let points = [on_ground(1.0, -34.0), ray(1.0, (-0.7f32).atan2(3.0).to_degrees(), 3.0), on_ground(1.0, -12.0)];
+        let above = |azimuth: f32, range: f32, z: f32| ray(azimuth, z.atan2(range).to_degrees(), range);
+        let points = [on_ground(1.0, -34.0), above(1.0, 3.0, -0.7), on_ground(1.0, -12.0)];
         assert_eq!(ground_by_columns(&points, Some(&LEVEL)), vec![true, false, true]);
-        // Two columns apart: each is walked on its own (the same returns at azimuth 1 rad and −2 rad).
-        let mut two = points.to_vec();
-        two.extend([on_ground(-2.0, -34.0), ray(-2.0, (-0.7f32).atan2(3.0).to_degrees(), 3.0)]);
-        assert_eq!(ground_by_columns(&two, Some(&LEVEL)), vec![true, false, true, true, false]);
+        // After the ground 43 m out, a higher ray meets a return 7.5 m out, 1.3 m up: nearer than the ground seen
+        // already, it is no ground, however far the ground it would continue lies.
+        let points = [on_ground(1.0, -34.0), on_ground(1.0, -2.0), above(1.0, 7.5, -0.2)];
+        assert!(points[2][2].atan2(7.5) > (-2.0f32).to_radians(), "a higher ray than the 43 m ground's");
+        assert_eq!(ground_by_columns(&points, Some(&LEVEL)), vec![true, true, false]);
+    }
+
+    #[test]
+    fn each_column_is_walked_on_its_own() {
+        // A return 0.28 m over the plane, 3 m out: alone in its column it starts a walk (within the anchor band);
+        // after the ground 2.2 m out in the same column it rises too steeply from it.
+        let low = |azimuth: f32| ray(azimuth, (-1.22f32).atan2(3.0).to_degrees(), 3.0);
+        let apart = [on_ground(0.0, -34.0), low(2.0)];
+        assert_eq!(ground_by_columns(&apart, Some(&LEVEL)), vec![true, true]);
+        let together = [on_ground(0.0, -34.0), low(0.0)];
+        assert_eq!(ground_by_columns(&together, Some(&LEVEL)), vec![true, false]);
     }
 
     #[test]
@@ -133,19 +126,14 @@ mod tests {
         let points = [[1.0f32, 0.0, -1.0], on_ground(0.0, -24.0), on_ground(0.0, -12.0)];
         assert!(points[0][2].atan2(points[0][0]) < points[1][2].atan2(points[1][0]), "the car's is the lowest ray");
         assert_eq!(ground_by_columns(&points, Some(&LEVEL)), vec![false, true, true]);
-        // Ground sloping up at 5 % along x, and the sweep's plane with it.
-        let tilted = Plane { a: 0.05, b: 0.0, c: -1.5 };
-        let up: Vec<[f32; 3]> = [-34.0, -24.0, -12.0]
-            .iter()
-            .map(|&e| on_ground(0.0, e))
-            .map(|p| [p[0], p[1], p[2] + 0.05 * p[0]])
-            .collect();
-        assert_eq!(ground_by_columns(&up, Some(&tilted)), vec![true; 3]);
-        // The same returns against a level plane 0.5 m lower: no return starts a walk.
-        let low = Plane { c: -2.0, ..LEVEL };
-        assert_eq!(ground_by_columns(&[[1.0, 0.0, -1.5], [3.0, 0.0, -1.5]], Some(&low)), vec![false, false]);
-        // Returns nearer than the minimum range, or not finite, are never ground.
-        let odd = [[0.2f32, 0.0, -1.5], [f32::NAN, 0.0, -1.5]];
+        // The anchor is taken on the plane's own slope: a return 0.4 m over level, 3 m out along x, lies on a
+        // plane rising 0.4 / 3 along x.
+        let rising = Plane { a: 0.4 / 3.0, b: 0.0, c: -1.5 };
+        let on_rise = [[3.0f32, 0.0, -1.1]];
+        assert_eq!(ground_by_columns(&on_rise, Some(&rising)), vec![true]);
+        assert_eq!(ground_by_columns(&on_rise, Some(&LEVEL)), vec![false]);
+        // Returns nearer than the nearest ground, or with a height that is not finite, are never ground.
+        let odd = [[0.2f32, 0.0, -1.5], [3.0, 0.0, f32::NAN]];
         assert_eq!(ground_by_columns(&odd, Some(&LEVEL)), vec![false, false]);
     }
 }

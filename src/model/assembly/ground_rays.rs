@@ -1,6 +1,6 @@
 //! Ground rays: the ground points of a synthetic sweep re-cast along the sensor's own rays onto the ground at t
 //! (where the rings lie far apart, or in a forecast, kept at their own ranges: [`keep_own_ground`]; between two
-//! sparse sweeps the ground is read by firing column too, [`super::ground_columns`]).
+//! sparse sweeps the ground is read by azimuth column too, [`super::ground_columns`]).
 //!
 //! A spinning LiDAR draws its ground rings at fixed distances from itself: ring radius is set by the beam's
 //! elevation and the sensor's height. Moving a real sweep rigidly to the pose at t moves its rings with it, half
@@ -59,9 +59,9 @@ settings! {
         pub min_incidence: f32 = 0.1 => above(0.0, 1.0).advanced(),
         /// Farthest a re-cast point may land from where it was.
         pub max_shift: f32 = 2.0 => above(0.0, 100.0).unit("m").advanced(),
-        /// Sparse rings, between two sweeps: a point on the ground its firing column shows keeps its own range
+        /// Sparse rings, between two sweeps: a point on the ground its azimuth column shows keeps its own range
         /// too, not only one on its cell's plane (docs/design.md, "Assembly").
-        pub columns: bool = true => switch().advanced(),
+        pub by_column: bool = true => switch().advanced(),
     }
 }
 
@@ -268,9 +268,9 @@ pub enum OwnGround {
     /// Those on their cell's plane: the forecast's rule, where a point left out is only moved by the motion
     /// continued, with nothing later to draw it onto.
     Cells,
-    /// Between two sparse sweeps: those on their cell's plane or (with `columns`) on their firing column's ground,
-    /// whose rays dip below the horizontal by at least `min_incidence` (its sine). The rest is drawn onto the
-    /// scene at t as every other point is.
+    /// Between two sparse sweeps: those on their cell's plane or (with `by_column`) on their azimuth column's
+    /// ground, whose rays dip below the horizontal by more than `min_incidence` (its sine). The rest goes on as
+    /// every other point does: drawn along its ray where the rings allow it, else moved and blended.
     Steep,
 }
 
@@ -286,12 +286,12 @@ pub enum OwnGround {
 /// own, fitted in its own frame as [`GroundPlanes::fit`] does; a wall's lowest ring, alone at its height in its
 /// cells, passes for ground there and keeps its range too.
 ///
-/// [`OwnGround::Steep`] reads the ground by firing column as well ([`super::ground_columns`]): where the rings lie
+/// [`OwnGround::Steep`] reads the ground by azimuth column as well ([`super::ground_columns`]): where the rings lie
 /// metres apart a cell's block mixes one ground ring with returns at other heights and holds no plane. And it
 /// keeps only rays that meet level ground at least as steeply as the re-cast's `min_incidence`: along a ray
 /// dipping by an angle δ a change of the sensor's attitude by ε moves the ground's range by about ε / δ of it (at
-/// the 0.1 gate, δ ≈ 5.7°: 1.7 % of the range per 0.1°), so a grazing ray's own range is worth less than the
-/// scene at t drawn from both sweeps.
+/// the 0.1 gate, δ ≈ 5.7°: 1.7 % of the range per 0.1°), so a grazing ray's own range is worth less than where
+/// the two sweeps put its point.
 pub fn keep_own_ground(
     points: &mut [[f32; 3]],
     rays: &[[f32; 3]],
@@ -300,7 +300,7 @@ pub fn keep_own_ground(
 ) -> Vec<bool> {
     let own = GroundPlanes::fit(rays, config);
     let band = config.band as f64;
-    let by_column = (rule == OwnGround::Steep && config.columns)
+    let by_column = (rule == OwnGround::Steep && config.by_column)
         .then(|| super::ground_columns::ground_by_columns(rays, own.sweep_plane()));
     let min_incidence = config.min_incidence as f64;
     points
@@ -311,7 +311,7 @@ pub fn keep_own_ground(
             let (x, y, z) = (ray[0] as f64, ray[1] as f64, ray[2] as f64);
             let on_cell = own.at(x, y).is_some_and(|plane| (z - plane.height(x, y)).abs() <= band);
             let on_column = by_column.as_ref().is_some_and(|ground| ground[i]);
-            let steep = || -z >= min_incidence * (x * x + y * y + z * z).sqrt();
+            let steep = || -z > min_incidence * (x * x + y * y + z * z).sqrt();
             let keep = (on_cell || on_column) && (rule == OwnGround::Cells || steep());
             if keep {
                 *point = *ray;
@@ -469,8 +469,8 @@ mod tests {
                 .all(|((&k, p), (r, m))| p == if k { r } else { m }));
             kept
         };
-        let count = |kept: &[bool], of: &dyn Fn(&[f32; 3]) -> bool| {
-            rays.iter().zip(kept).filter(|(p, _)| of(p)).fold((0, 0), |(k, n), (_, &kept)| (k + kept as usize, n + 1))
+        let count = |flags: &[bool], of: &dyn Fn(&[f32; 3]) -> bool| {
+            rays.iter().zip(flags).filter(|(p, _)| of(p)).fold((0, 0), |(k, n), (_, &f)| (k + usize::from(f), n + 1))
         };
         let config = GroundRaysConfig::default();
         let car = |p: &[f32; 3]| (p[0].hypot(p[1]) - 7.5).abs() < 1e-3;
@@ -482,15 +482,15 @@ mod tests {
         assert_eq!(count(&cells, &car).0, 0, "the car's side is not ground");
         assert!(count(&cells, &far).0 > 0, "the cells keep the grazing ring where it has planes");
         // Between two sweeps: every point of the three steep rings keeps its range, by cell or by column; the car's
-        // side and the grazing ring (3° down: under the 0.1 incidence gate) are left to the scene at t.
+        // side and the grazing ring (3° down: under the 0.1 incidence gate) keep their moved points.
         let steep = keep(OwnGround::Steep, &config);
         let near_rings = |p: &[f32; 3]| p[2] == -1.5 && p[0].hypot(p[1]) < 10.0;
         let (kept, of) = count(&steep, &near_rings);
         assert!(of > 1800 && kept == of, "{kept} of {of} points of the steep rings kept");
         assert_eq!(count(&steep, &car).0, 0);
         assert_eq!(count(&steep, &far).0, 0);
-        // Without the columns, the ring beside the car is read by the cells alone.
-        let no_columns = keep(OwnGround::Steep, &GroundRaysConfig { columns: false, ..config });
+        // Without the columns the ring beside the car is read by the cells alone.
+        let no_columns = keep(OwnGround::Steep, &GroundRaysConfig { by_column: false, ..config });
         assert_eq!(count(&no_columns, &beside), count(&cells, &beside));
     }
 

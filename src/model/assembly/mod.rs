@@ -8,7 +8,7 @@
 //!    `render.min_range` 0, every ray of every sweep, dropping those that meet nothing;
 //! 2. [`ground_rays`] — the ground points re-cast along their rays onto the ground the two sweeps show at t; on a
 //!    sweep whose rings lie far apart, and in a forecast (nothing later to blend towards), kept at their own ranges
-//!    (between two sparse sweeps, read by firing column too: [`ground_columns`]);
+//!    (between two sparse sweeps, read by azimuth column too: [`ground_columns`]);
 //! 3. [`blend`] — every other point moved towards the other sweep's surface by that sweep's share of the time;
 //! 4. the points a later stage placed (the moving objects, computed beside steps 2–3);
 //! 5. [`output`] — the real sweep's layout, fields and per-point times, with the geometric fields (range, beam
@@ -175,8 +175,8 @@ impl Assembler {
                 let on_ground = ground_rays.enabled.then(|| {
                     Stage::Ground.time(|| match (rings, &other) {
                         (Rings::Sparse { .. }, _) => {
-                            // Between two sweeps the ground is read by column too and a grazing ray is drawn onto
-                            // the scene at t; a forecast keeps the cells' ground (docs/design.md, "Assembly").
+                            // Between two sweeps the ground is read by column too and a grazing ray goes on as
+                            // the other points do; a forecast keeps the cells' ground (docs/design.md, "Assembly").
                             let rule = match &other {
                                 Some(o) if o.weight > 0.0 => OwnGround::Steep,
                                 _ => OwnGround::Cells,
@@ -348,23 +348,46 @@ mod tests {
             to_sensor: Isometry3::translation(1.0, 0.0, 0.0),
             weight: 0.5,
         };
-        let out = assembler.assemble(&nearer, moved.clone(), Some(other), nothing, Time::from_nanos(50_000_000));
+        let stamp = Time::from_nanos(50_000_000);
+        let out = assembler.assemble(&nearer, moved.clone(), Some(other), nothing, stamp);
         assert_eq!(out.len(), nearer.len());
         let on_ground = |p: &[f32; 3]| (p[2] + 1.8).abs() < 1e-3;
         let ground = nearer.xyz.iter().filter(|p| on_ground(p)).count();
         assert!(ground > nearer.len() / 5, "{ground} of {} on the ground", nearer.len());
-        // The −4° ring is the wall's lowest: alone at its height in its cells, it cannot be told from a ground
-        // ring there, and keeps its own range too (ground_rays::keep_own_ground). The rings above it are moved.
-        let mut on_wall = 0;
+        // The −4° ring is the wall's lowest: where a cell fits its points a plane of their own it passes for ground
+        // there, but its rays dip under the incidence gate (sin 4° < 0.1), so between two sweeps it is moved as the
+        // rings above it are (ground_rays::OwnGround::Steep).
+        let (mut on_wall, mut lowest) = (0, 0);
         for ((ray, moved), drawn) in nearer.xyz.iter().zip(&moved).zip(&out.xyz) {
             if on_ground(ray) {
                 assert_eq!(drawn, ray, "a ground ray keeps its own range");
-            } else if ray[2] > 0.0 {
-                assert_eq!(drawn, moved, "a wall ray above the lowest ring keeps its moved point: {ray:?}");
+            } else {
+                assert_eq!(drawn, moved, "a wall ray keeps its moved point: {ray:?}");
                 on_wall += 1;
+                lowest += usize::from(ray[2] < 0.0);
             }
         }
-        assert!(on_wall > nearer.len() / 3, "{on_wall} on the upper wall rings");
+        assert!(on_wall > nearer.len() / 3 && lowest > nearer.len() / 8, "{on_wall} on the wall, {lowest} lowest");
+        // A forecast (nothing later: weight 0) keeps the cells' ground: the ground rays, and the rays of the wall's
+        // lowest ring wherever a cell fits its points a plane of their own.
+        let older = OtherSweep {
+            points: &other_points,
+            tree: None,
+            to_sensor: Isometry3::translation(1.0, 0.0, 0.0),
+            weight: 0.0,
+        };
+        let forecast = assembler.assemble(&nearer, moved.clone(), Some(older), nothing, stamp);
+        let mut kept = 0;
+        for ((ray, moved), drawn) in nearer.xyz.iter().zip(&moved).zip(&forecast.xyz) {
+            if on_ground(ray) {
+                assert_eq!(drawn, ray, "forecast, a ground ray");
+            } else if ray[2] > 0.0 {
+                assert_eq!(drawn, moved, "forecast, an upper wall ray");
+            } else {
+                kept += usize::from(drawn == ray);
+            }
+        }
+        assert!(kept > lowest / 4, "forecast: {kept} of {lowest} on the wall's lowest ring kept");
     }
 
     #[test]

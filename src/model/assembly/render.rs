@@ -69,20 +69,22 @@ settings! {
     }
 }
 
-/// A scene point seen from the sensor: its direction (azimuth, elevation, rad), range and horizontal range.
+/// A scene point seen from the sensor: its direction (azimuth, elevation, rad), range and horizontal range, and
+/// its index in the scene.
 #[derive(Debug, Clone, Copy)]
-struct Seen {
-    azimuth: f32,
-    elevation: f32,
-    range: f32,
-    horizontal: f32,
-    z: f32,
+pub(super) struct Seen {
+    pub(super) azimuth: f32,
+    pub(super) elevation: f32,
+    pub(super) range: f32,
+    pub(super) horizontal: f32,
+    pub(super) z: f32,
+    pub(super) index: u32,
 }
 
 /// The best scene point on one side of a ray so far: its angular distance and the point.
 type Candidate = Option<(f32, Seen)>;
 
-fn seen(p: &[f32; 3]) -> Seen {
+fn seen(p: &[f32; 3], index: u32) -> Seen {
     let horizontal = (p[0] * p[0] + p[1] * p[1]).sqrt();
     Seen {
         azimuth: p[1].atan2(p[0]),
@@ -90,10 +92,12 @@ fn seen(p: &[f32; 3]) -> Seen {
         range: (horizontal * horizontal + p[2] * p[2]).sqrt(),
         horizontal,
         z: p[2],
+        index,
     }
 }
 
-/// The scene at t as the sensor at t sees it: points binned by azimuth column, sorted by elevation in each.
+/// A scene as a sensor at the origin sees it: points binned by azimuth column, sorted by elevation in each (equal
+/// ones by index).
 pub struct SceneView {
     columns: usize,
     column_width: f32,
@@ -108,15 +112,16 @@ impl SceneView {
         let column_width = column_deg.to_radians();
         let columns = ((std::f32::consts::TAU / column_width).ceil() as usize).max(1);
         let column_of = |s: &Seen| column_index(s.azimuth, column_width, columns);
-        let mut seen_points: Vec<(u32, Seen)> = scene
+        let seen_points: Vec<(u32, Seen)> = scene
             .par_iter()
-            .filter(|p| p[0] != 0.0 || p[1] != 0.0 || p[2] != 0.0)
-            .map(|p| {
-                let s = seen(p);
+            .zip(0..scene.len() as u32)
+            .filter(|(p, _)| p[0] != 0.0 || p[1] != 0.0 || p[2] != 0.0)
+            .map(|(p, index)| {
+                let s = seen(p, index);
                 (column_of(&s) as u32, s)
             })
             .collect();
-        seen_points.par_sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.elevation.total_cmp(&b.1.elevation)));
+        // A counting sort by column (each column in index order), then each column by elevation.
         let mut starts = vec![0u32; columns + 1];
         for (c, _) in &seen_points {
             starts[*c as usize + 1] += 1;
@@ -124,17 +129,38 @@ impl SceneView {
         for c in 0..columns {
             starts[c + 1] += starts[c];
         }
-        let points = seen_points.into_iter().map(|(_, s)| s).collect();
+        let mut next = starts.clone();
+        let mut points = vec![seen(&[0.0; 3], 0); seen_points.len()];
+        for (c, s) in seen_points {
+            points[next[c as usize] as usize] = s;
+            next[c as usize] += 1;
+        }
+        let mut slices = Vec::with_capacity(columns);
+        let mut rest = points.as_mut_slice();
+        for c in 0..columns {
+            let (column, tail) = rest.split_at_mut((starts[c + 1] - starts[c]) as usize);
+            slices.push(column);
+            rest = tail;
+        }
+        slices.par_iter_mut().with_min_len(64).for_each(|column| {
+            column.sort_unstable_by(|a, b| a.elevation.total_cmp(&b.elevation).then(a.index.cmp(&b.index)))
+        });
         Self { columns, column_width, starts, points }
     }
 
-    fn column(&self, c: usize) -> &[Seen] {
+    /// Column `c`'s points, lowest first.
+    pub(super) fn column(&self, c: usize) -> &[Seen] {
         &self.points[self.starts[c] as usize..self.starts[c + 1] as usize]
+    }
+
+    /// How many columns there are.
+    pub(super) fn columns(&self) -> usize {
+        self.columns
     }
 
     /// The range at which the ray of direction `ray` (any length) meets the scene, if it does.
     pub fn range_along(&self, ray: &[f32; 3], config: &RenderConfig) -> Option<f32> {
-        let u = seen(ray);
+        let u = seen(ray, u32::MAX); // a ray, no scene point
         if u.range == 0.0 {
             return None;
         }
@@ -399,8 +425,8 @@ mod tests {
     fn across_an_occlusion_edge_the_nearer_surface_in_angle_wins() {
         // A wall at 5 m in front of a wall at 20 m, seen at one elevation from above and below: the two
         // bracketing points are 15 m apart in range, so no crossing is interpolated between them.
-        let near = seen(&[5.0, 0.0, 0.05]);
-        let far = seen(&[20.0, 0.0, -0.3]);
+        let near = seen(&[5.0, 0.0, 0.05], 0);
+        let far = seen(&[20.0, 0.0, -0.3], 1);
         let view =
             SceneView { columns: 1, column_width: std::f32::consts::TAU, starts: vec![0, 2], points: vec![far, near] };
         let r = view.range_along(&[1.0, 0.0, 0.009], &RenderConfig::default()).unwrap();
