@@ -6,6 +6,7 @@
 //! A `Cloud` remembers the byte layout it was decoded from (`PointLayout`), so a synthetic sweep built from it is
 //! encoded back with exactly the sensor's fields, offsets, datatypes and endianness.
 
+pub mod buckets;
 pub mod codec;
 pub mod kd_tree;
 pub mod message;

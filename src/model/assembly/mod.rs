@@ -174,14 +174,13 @@ impl Assembler {
                 let mut xyz = xyz;
                 let on_ground = ground_rays.enabled.then(|| {
                     Stage::Ground.time(|| match (rings, &other) {
+                        // Between two sweeps the ground is read by column too and a grazing ray goes on as the
+                        // other points do; a forecast keeps the cells' ground (docs/design.md, "Assembly").
+                        (Rings::Sparse { .. }, Some(o)) if o.weight > 0.0 => {
+                            Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, OwnGround::Steep))
+                        }
                         (Rings::Sparse { .. }, _) => {
-                            // Between two sweeps the ground is read by column too and a grazing ray goes on as
-                            // the other points do; a forecast keeps the cells' ground (docs/design.md, "Assembly").
-                            let rule = match &other {
-                                Some(o) if o.weight > 0.0 => OwnGround::Steep,
-                                _ => OwnGround::Cells,
-                            };
-                            Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, rule))
+                            Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, OwnGround::Cells))
                         }
                         // Nothing later to blend towards (a forecast): the planes at t would come from the sweep
                         // before, moved twice as far, and on level ground the sensor draws its rings where it drew

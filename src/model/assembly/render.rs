@@ -29,6 +29,7 @@
 
 use rayon::prelude::*;
 
+use crate::cloud::buckets::counting_sort;
 use crate::schema::{above, real, settings, switch};
 
 /// Angular distance (rad) under which a scene point lies on the ray: its range is taken as it is.
@@ -111,30 +112,18 @@ impl SceneView {
     pub fn new(scene: &[[f32; 3]], column_deg: f32) -> Self {
         let column_width = column_deg.to_radians();
         let columns = ((std::f32::consts::TAU / column_width).ceil() as usize).max(1);
-        let column_of = |s: &Seen| column_index(s.azimuth, column_width, columns);
-        let seen_points: Vec<(u32, Seen)> = scene
+        let (column_of, seen_points): (Vec<u32>, Vec<Seen>) = scene
             .par_iter()
             .zip(0..scene.len() as u32)
             .filter(|(p, _)| p[0] != 0.0 || p[1] != 0.0 || p[2] != 0.0)
             .map(|(p, index)| {
                 let s = seen(p, index);
-                (column_of(&s) as u32, s)
+                (column_index(s.azimuth, column_width, columns) as u32, s)
             })
-            .collect();
-        // A counting sort by column (each column in index order), then each column by elevation.
-        let mut starts = vec![0u32; columns + 1];
-        for (c, _) in &seen_points {
-            starts[*c as usize + 1] += 1;
-        }
-        for c in 0..columns {
-            starts[c + 1] += starts[c];
-        }
-        let mut next = starts.clone();
-        let mut points = vec![seen(&[0.0; 3], 0); seen_points.len()];
-        for (c, s) in seen_points {
-            points[next[c as usize] as usize] = s;
-            next[c as usize] += 1;
-        }
+            .unzip();
+        // Grouped by column (each in index order), then each column sorted by elevation.
+        let (starts, order) = counting_sort(&column_of, columns);
+        let mut points: Vec<Seen> = order.iter().map(|&i| seen_points[i as usize]).collect();
         let mut slices = Vec::with_capacity(columns);
         let mut rest = points.as_mut_slice();
         for c in 0..columns {

@@ -41,6 +41,7 @@ use std::hash::BuildHasherDefault;
 
 use rayon::prelude::*;
 
+use crate::cloud::buckets::counting_sort;
 use crate::cloud::voxel_ids::VoxelIds;
 use crate::cloud::voxel_key::{floor_to_i32, voxel_key, VoxelKeyHasher};
 use crate::cloud::NearestNeighbors;
@@ -284,25 +285,6 @@ impl Occupancy {
             })
         })
     }
-}
-
-/// Items grouped by their bucket (`bucket_of[i] < buckets`), keeping their order within a bucket: bucket `b`'s
-/// items are `order[start[b]..start[b + 1]]`.
-fn counting_sort(bucket_of: &[u32], buckets: usize) -> (Vec<u32>, Vec<u32>) {
-    let mut start = vec![0u32; buckets + 1];
-    for &b in bucket_of {
-        start[b as usize + 1] += 1;
-    }
-    for b in 0..buckets {
-        start[b + 1] += start[b];
-    }
-    let mut next = start.clone();
-    let mut order = vec![0u32; bucket_of.len()];
-    for (i, &b) in bucket_of.iter().enumerate() {
-        order[next[b as usize] as usize] = i as u32;
-        next[b as usize] += 1;
-    }
-    (start, order)
 }
 
 /// How far (m) around an object that found no shift the other sweep's objects are registered back: the widest
