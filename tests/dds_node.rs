@@ -1099,10 +1099,10 @@ fn dds_parameter_services_answer_both_mappings() {
 
 /// Forecast mode live: the PandaSet bag played at its 10 Hz into the node with `config/realtime.yaml` and
 /// `interval: forecast`, and a Cyclone camera peer sending two triggers per sweep (30 Hz, stamped 33 and 67 ms
-/// after the sweep, each sent once its stamp has passed). The node answers a trigger from the window it has,
-/// without waiting for the next sweep: every output is at a trigger's exact stamp, once; every trigger after the
-/// first window is answered or counted as dropped by the node; the node's own trigger-to-publish latency is
-/// printed (a speed figure, not asserted).
+/// after the sweep, each sent once its stamp has passed; the output reliable). The node answers a
+/// trigger from the window it has, without waiting for the next sweep: every output is at a trigger's exact
+/// stamp, once; every trigger after the first window is answered or counted as dropped by the node; the node's
+/// own trigger-to-publish latency is printed (a speed figure, not asserted).
 #[test]
 fn dds_forecast_answers_camera_triggers_without_waiting_for_the_next_sweep() {
     if !in_private_netns("dds_forecast_answers_camera_triggers_without_waiting_for_the_next_sweep") {
@@ -1112,7 +1112,11 @@ fn dds_forecast_answers_camera_triggers_without_waiting_for_the_next_sweep() {
     let dir = tempfile::tempdir().unwrap();
     let dir = dir.path();
     let bag = common::data("pandaset-002");
-    let args = ["camera", "--points-in", TOPIC, "--points-out", "/points_out", "--trigger", "/camera/image_raw"];
+    // The output is reliable (the config's best effort overridden, the reader reliable too), so what the node counts
+    // answered is what the peer receives however loaded the machine is: best effort may lose a 2 MB cloud to a full
+    // socket buffer.
+    let args =
+        ["camera", "--points-in", TOPIC, "--points-out", "/points_out", "--trigger", "/camera/image_raw", "--reliable"];
     let mut camera = Proc::spawn("camera", &mut python_peer(&args), dir);
     let out = wait_ready(&mut camera);
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/realtime.yaml");
@@ -1130,6 +1134,8 @@ fn dds_forecast_answers_camera_triggers_without_waiting_for_the_next_sweep() {
             "trigger_topic:=/camera/image_raw",
             "-p",
             "trigger_type:=Image",
+            "-p",
+            "output_reliability:=reliable",
         ]),
         dir,
     );

@@ -12,7 +12,7 @@ Modes:
             and bad (another participant), all from Cyclone; records what the node sends back
   camera    a camera synchronised with the LiDAR: for every input cloud (stamp s) a trigger image stamped
             s + k/rate for k = 1 … per_sweep, each sent k/rate after the cloud arrived (as a camera frame arrives
-            once taken); records the node's output until it goes idle
+            once taken); records the node's output (best effort, or reliable with --reliable) until it goes idle
   params    a parameter client as `ros2 param` is one, in either service mapping (--mapping): `cyclone` is
             rmw_cyclonedds's wire form (a {uint64 guid; int64 seq} header before the request, the reply only
             taken when it echoes the header), `enhanced` rmw_fastrtps's (the bare request); lists, gets,
@@ -561,7 +561,8 @@ def scenario(args):
 
 def camera(args):
     p = Participant()
-    rec = Recorder(p, meta_only=[args.points_out], diagnostics=True, cloud_qos=SENSOR_QOS)
+    rec = Recorder(p, meta_only=[args.points_out], diagnostics=True,
+                   cloud_qos=RELIABLE_QOS if args.reliable else SENSOR_QOS)
     inputs = p.reader(args.points_in, PointCloud2, SENSOR_QOS)
     trig_w = p.writer(args.trigger, Image, SENSOR_QOS)
     print(json.dumps({'ready': True}), flush=True)
@@ -734,6 +735,7 @@ def main():
     ca.add_argument('--duration', type=float, default=60)
     ca.add_argument('--idle', type=float, default=2.0)
     ca.add_argument('--tail', type=float, default=1.0)
+    ca.add_argument('--reliable', action='store_true', help='the output reader reliable (default best effort)')
     pa = sub.add_parser('params')
     pa.add_argument('--mapping', choices=['cyclone', 'enhanced'], required=True)
     pa.add_argument('--node', required=True)
