@@ -66,6 +66,15 @@ pub struct OtherSweep<'a> {
     pub weight: f32,
 }
 
+impl OtherSweep<'_> {
+    /// Whether it has a share in the points at t: not when t lies beyond the window (a forecast, whose other
+    /// sweep is the one before the nearer) or at the nearer sweep's own stamp (weight 0 either way). Without a
+    /// share the nearer sweep keeps its own ground and blends towards nothing.
+    pub fn has_share(&self) -> bool {
+        self.weight > 0.0
+    }
+}
+
 /// How a sweep's rings lie, as its drawing sees them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Rings {
@@ -176,7 +185,7 @@ impl Assembler {
                     Stage::Ground.time(|| match (rings, &other) {
                         // Between two sweeps the ground is read by column too and a grazing ray goes on as the
                         // other points do; a forecast keeps the cells' ground (docs/design.md, "Assembly").
-                        (Rings::Sparse { .. }, Some(o)) if o.weight > 0.0 => {
+                        (Rings::Sparse { .. }, Some(o)) if o.has_share() => {
                             Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, OwnGround::Steep))
                         }
                         (Rings::Sparse { .. }, _) => {
@@ -185,7 +194,7 @@ impl Assembler {
                         // Nothing later to blend towards (a forecast): the planes at t would come from the sweep
                         // before, moved twice as far, and on level ground the sensor draws its rings where it drew
                         // them; the sweep keeps its own ground, as a sparse one does (docs/design.md, "Forecast").
-                        (Rings::Dense, Some(o)) if o.weight == 0.0 => {
+                        (Rings::Dense, Some(o)) if !o.has_share() => {
                             Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, OwnGround::Cells))
                         }
                         (Rings::Dense, Some(o)) => {
