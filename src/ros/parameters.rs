@@ -83,7 +83,7 @@ pub fn node_parameters() -> Vec<Setting> {
             "output_qos_depth",
             (d.output_qos_depth as i64).into(),
             depth.advanced(),
-            "points_out history depth (keep last; bounds a reliable writer's memory).",
+            "points_out history depth (keep last: the clouds kept for a reader that lags).",
         ),
         Setting::new(
             "output_reliability",

@@ -9,7 +9,9 @@ pub fn sensor_data_qos(depth: usize) -> QosProfile {
     QosProfile::subscription_default().reliability_best_effort().history(History::KeepLast { depth })
 }
 
-/// The output QoS: keep last `depth` (bounds a reliable writer's unacknowledged samples).
+/// The output QoS: keep last `depth`. A reliable writer also keeps each cloud a reliable reader has not yet
+/// acknowledged: RustDDS bounds those only at its default resource limit (8192 samples), which ros2-client's
+/// profile does not expose.
 pub fn output_qos(depth: usize, reliable: bool) -> QosProfile {
     let q = QosProfile::publisher_default().history(History::KeepLast { depth });
     if reliable {

@@ -67,7 +67,7 @@ fn summary(label: Option<&str>, shared: &Shared, receive: &ReceiveStats, cpu_ms_
          windows_skipped={} synthetic_published={} originals_published={} queue_dropped={} publish_errors={} \
          windows_with_tf_poses={} forecasts_with_tf_poses={} window_resets={} fits_failed={} decode_cpu_ms_per_cloud={:.2} \
          engine_cpu_ms_per_window={:.1} publish_cpu_ms_per_output={:.2} process_cpu_ms_per_cloud={:.1} \
-         triggers_answered={} triggers_dropped={} triggers_out_of_span={} triggers_overflow={} \
+         triggers_received={} triggers_answered={} triggers_dropped={} triggers_out_of_span={} triggers_overflow={} \
          trigger_latency_ms_p50={} stamp_to_publish_ms_p50={}",
         clouds,
         receive.malformed.load(Ordering::Relaxed) + receive.malformed_triggers.load(Ordering::Relaxed),
@@ -86,6 +86,7 @@ fn summary(label: Option<&str>, shared: &Shared, receive: &ReceiveStats, cpu_ms_
         per(status.engine_cpu.as_nanos() as f64, status.jobs),
         per(status.publish_cpu.as_nanos() as f64, published),
         cpu_ms_per_cloud,
+        receive.triggers.load(Ordering::Relaxed),
         status.trigger_latency.count,
         e.triggers_dropped,
         e.triggers_out_of_span,

@@ -12,7 +12,8 @@ Modes:
             and bad (another participant), all from Cyclone; records what the node sends back
   camera    a camera synchronised with the LiDAR: for every input cloud (stamp s) a trigger image stamped
             s + k/rate for k = 1 … per_sweep, each sent k/rate after the cloud arrived (as a camera frame arrives
-            once taken); records the node's output (best effort, or reliable with --reliable) until it goes idle
+            once taken); records the node's output (best effort, or reliable with --reliable) until `idle` s
+            after the last input cloud with every trigger sent, and `tail` s more
   params    a parameter client as `ros2 param` is one, in either service mapping (--mapping): `cyclone` is
             rmw_cyclonedds's wire form (a {uint64 guid; int64 seq} header before the request, the reply only
             taken when it echoes the header), `enhanced` rmw_fastrtps's (the bare request); lists, gets,

@@ -184,16 +184,18 @@ impl Assembler {
                 let on_ground = ground_rays.enabled.then(|| {
                     Stage::Ground.time(|| match (rings, &other) {
                         // Between two sweeps the ground is read by column too and a grazing ray goes on as the
-                        // other points do; a forecast keeps the cells' ground (docs/design.md, "Assembly").
+                        // other points do; without the other's share (a forecast) the cells' ground is kept
+                        // (docs/design.md, "Assembly").
                         (Rings::Sparse { .. }, Some(o)) if o.has_share() => {
                             Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, OwnGround::Steep))
                         }
                         (Rings::Sparse { .. }, _) => {
                             Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, OwnGround::Cells))
                         }
-                        // Nothing later to blend towards (a forecast): the planes at t would come from the sweep
-                        // before, moved twice as far, and on level ground the sensor draws its rings where it drew
-                        // them; the sweep keeps its own ground, as a sparse one does (docs/design.md, "Forecast").
+                        // No share for the other sweep (a forecast, or t at the nearer sweep's own stamp): in a
+                        // forecast the planes at t would come from the sweep before, moved twice as far, and on
+                        // level ground the sensor draws its rings where it drew them; the sweep keeps its own
+                        // ground, as a sparse one does (docs/design.md, "Forecast").
                         (Rings::Dense, Some(o)) if !o.has_share() => {
                             Some(ground_rays::keep_own_ground(&mut xyz, rays, ground_rays, OwnGround::Cells))
                         }
