@@ -11,6 +11,7 @@ use tokio::task::JoinHandle;
 use super::diagnostics::{InputLane, ReceiveStats};
 use super::logger::Logger;
 use super::worker::Shared;
+use crate::pipeline::UpsamplerStats;
 
 /// Resolves on SIGINT or SIGTERM.
 pub async fn wait_for_signal() -> anyhow::Result<()> {
@@ -55,6 +56,17 @@ pub async fn stop(
     Ok(())
 }
 
+/// The engine's CPU per window it fitted (or failed to): every round of its work counts, so in a forecast the
+/// predictions that answered triggers from a window are part of that window's cost, as the fits are.
+fn engine_cpu_ms_per_window(engine_cpu: Duration, stats: &UpsamplerStats) -> f64 {
+    let windows = stats.windows_fitted + stats.fits_failed;
+    if windows == 0 {
+        0.0
+    } else {
+        engine_cpu.as_secs_f64() * 1e3 / windows as f64
+    }
+}
+
 fn summary(label: Option<&str>, shared: &Shared, receive: &ReceiveStats, cpu_ms_per_cloud: f64, log: &Logger) {
     let status = shared.status();
     let e = &status.engine;
@@ -83,7 +95,7 @@ fn summary(label: Option<&str>, shared: &Shared, receive: &ReceiveStats, cpu_ms_
         e.resets,
         e.fits_failed,
         per(receive.decode_cpu_ns.load(Ordering::Relaxed) as f64, clouds),
-        per(status.engine_cpu.as_nanos() as f64, status.jobs),
+        engine_cpu_ms_per_window(status.engine_cpu, e),
         per(status.publish_cpu.as_nanos() as f64, published),
         cpu_ms_per_cloud,
         receive.triggers.load(Ordering::Relaxed),
@@ -94,4 +106,17 @@ fn summary(label: Option<&str>, shared: &Shared, receive: &ReceiveStats, cpu_ms_
         status.trigger_latency.median().map_or("none".into(), |ms| format!("{ms:.1}")),
         status.stamp_to_publish.median().map_or("none".into(), |ms| format!("{ms:.1}")),
     ));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_engine_cpu_is_shared_by_the_windows_not_the_rounds() {
+        // A forecast: 4 windows, one failed fit, and many more rounds answering triggers; 500 ms of engine CPU.
+        let stats = UpsamplerStats { windows_fitted: 4, fits_failed: 1, ..Default::default() };
+        assert!((engine_cpu_ms_per_window(Duration::from_millis(500), &stats) - 100.0).abs() < 1e-9);
+        assert_eq!(engine_cpu_ms_per_window(Duration::from_millis(500), &UpsamplerStats::default()), 0.0);
+    }
 }

@@ -79,7 +79,9 @@ pub struct WorkerStatus {
     pub last_job: Option<Duration>,
     /// Encoding and publishing the last job's outputs.
     pub last_publish: Option<Duration>,
-    /// CPU time of the fits (the process's over each round, shared by the fits' wall times), and their number.
+    /// CPU time of the engine's work (the process's over each round, shared by the lanes' wall times), and the
+    /// number of its jobs: a window's fit with its predictions, or in a forecast the answers to triggers from a
+    /// window already fitted.
     pub engine_cpu: Duration,
     pub jobs: u64,
     /// CPU time of the worker's thread in the sink (encode and publish), over every output.
