@@ -62,6 +62,9 @@ pub struct UpsamplerStats {
     /// Complete windows replaced by a newer one before they could be fitted.
     pub windows_skipped: u64,
     pub fits_failed: u64,
+    /// Windows whose fit began, once each however it ended (fitted, failed, or panicked while fitting or
+    /// predicting): what the engine's CPU per window is shared by.
+    pub fits_started: u64,
     pub synthetic_out: u64,
     pub originals_out: u64,
     /// Triggers older than any interval still to be filled, or left after the last one at `finish`.
@@ -360,6 +363,7 @@ impl Upsampler {
     }
 
     fn run_job(&mut self, job: Job) -> Result<(), ModelError> {
+        self.stats.fits_started += 1;
         let poses = self.window_poses(&job.window);
         let posed = poses.is_some();
         self.model.set_window_poses(poses);

@@ -56,14 +56,13 @@ pub async fn stop(
     Ok(())
 }
 
-/// The engine's CPU per window it fitted (or failed to): every round of its work counts, so in a forecast the
-/// predictions that answered triggers from a window are part of that window's cost, as the fits are.
+/// The engine's CPU per window whose fit began (fitted or not): every round of its work counts, so in a forecast
+/// the predictions that answered triggers from a window are part of that window's cost, as its fit is.
 fn engine_cpu_ms_per_window(engine_cpu: Duration, stats: &UpsamplerStats) -> f64 {
-    let windows = stats.windows_fitted + stats.fits_failed;
-    if windows == 0 {
+    if stats.fits_started == 0 {
         0.0
     } else {
-        engine_cpu.as_secs_f64() * 1e3 / windows as f64
+        engine_cpu.as_secs_f64() * 1e3 / stats.fits_started as f64
     }
 }
 
@@ -113,9 +112,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_engine_cpu_is_shared_by_the_windows_not_the_rounds() {
-        // A forecast: 4 windows, one failed fit, and many more rounds answering triggers; 500 ms of engine CPU.
-        let stats = UpsamplerStats { windows_fitted: 4, fits_failed: 1, ..Default::default() };
+    fn the_engine_cpu_is_shared_by_the_windows_whose_fit_began() {
+        // Five fits began: four fitted, one of which then failed while predicting (counted in both), and one
+        // failed; 500 ms of engine CPU over them.
+        let stats = UpsamplerStats { fits_started: 5, windows_fitted: 4, fits_failed: 2, ..Default::default() };
         assert!((engine_cpu_ms_per_window(Duration::from_millis(500), &stats) - 100.0).abs() < 1e-9);
         assert_eq!(engine_cpu_ms_per_window(Duration::from_millis(500), &UpsamplerStats::default()), 0.0);
     }

@@ -80,8 +80,8 @@ pub struct WorkerStatus {
     /// Encoding and publishing the last job's outputs.
     pub last_publish: Option<Duration>,
     /// CPU time of the engine's work (the process's over each round, shared by the lanes' wall times), and the
-    /// number of its jobs: a window's fit with its predictions, or in a forecast the answers to triggers from a
-    /// window already fitted.
+    /// number of its jobs: a window's fit with its predictions, and in a forecast the answers to triggers from
+    /// the window fitted before (a job of their own, or before the next window's fit in the same job).
     pub engine_cpu: Duration,
     pub jobs: u64,
     /// CPU time of the worker's thread in the sink (encode and publish), over every output.
@@ -701,7 +701,10 @@ mod tests {
         wait_for(&shared, |s| s.engine.synthetic_out == 1);
         shared.shutdown();
         handle.join().unwrap();
-        assert_eq!(shared.status().engine.forecasts_with_poses, 1);
+        let status = shared.status();
+        assert_eq!(status.engine.forecasts_with_poses, 1);
+        // Two jobs, one window: the trigger was answered in a round of its own, from the window fitted before.
+        assert_eq!((status.jobs, status.engine.fits_started, status.engine.windows_fitted), (2, 1, 1));
         let got = got.lock().unwrap();
         assert_eq!(got.len(), 1);
         assert_eq!(got[0].0, at(350));
@@ -767,6 +770,7 @@ mod tests {
         for s in &shared {
             let status = s.status();
             assert_eq!(status.jobs, status.engine.windows_fitted + status.engine.fits_failed);
+            assert_eq!(status.jobs, status.engine.fits_started);
             assert!(status.engine_cpu > Duration::ZERO && status.publish_cpu > Duration::ZERO, "{status:?}");
         }
     }
